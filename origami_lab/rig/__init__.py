@@ -6,6 +6,9 @@
   (:mod:`origami_lab.rig.protocol_mock`);
 - ``sim://?seed=1`` -- the real firmware, compiled by avr-gcc, on a simulated ATmega328P
   (simavr), its ADC fed by the same plant (:mod:`origami_lab.rig.sim`);
+- ``webserial://?baud=115200`` -- the Uno on the student's laptop, reached through the
+  notebook page's Web Serial port (:mod:`origami_lab.rig.webserial`; show its button with
+  ``rig.webserial.connect()``);
 - ``replay://PATH`` -- a recording played back (:mod:`origami_lab.rig.recording`);
 - a serial port such as ``/dev/ttyACM0`` or ``COM3`` -- the Arduino.
 
@@ -30,6 +33,16 @@ from origami_lab.rig.driver import (
     list_ports,
     open_rig,
 )
+
+
+def __getattr__(name: str):
+    # rig.webserial on first use: the bridge's web server is not loaded with the rig.
+    if name == "webserial":
+        import importlib
+
+        return importlib.import_module("origami_lab.rig.webserial")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "SAMPLE_DTYPE",

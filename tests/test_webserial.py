@@ -1,0 +1,367 @@
+"""``webserial://``: the kernel's bridge, the real page in headless Chromium, simavr's firmware.
+
+The browser's ``navigator.serial`` is replaced by :mod:`origami_lab.rig.webserial_fake`,
+whose one port is the kit's firmware on the simulated ATmega328P (``sim://``), so every
+byte goes: firmware → pty → fake port → the bridge page's real code → websocket →
+the kernel's :class:`~origami_lab.rig.webserial.Bridge` → the driver. What this cannot
+show is Chrome's own USB stack and chooser, and a real Uno (environment.md says so).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from conftest import require, require_tool
+
+from origami_lab import rig
+from origami_lab.rig import webserial, wire
+from origami_lab.viewer.headless import CHROMIUM_ARGS
+
+try:
+    from playwright.sync_api import sync_playwright
+except ImportError:  # pragma: no cover - depends on the machine
+    sync_playwright = None
+
+SIM_TOOLS = ("make", "avr-gcc", "avr-size", "cc", "simavr")
+
+
+# ------------------------------------------------------------------ without a browser
+
+
+def test_url_options_are_checked():
+    with pytest.raises(rig.RigError, match="unknown option 'speed'"):
+        rig.open_rig("webserial://?speed=max")
+    with pytest.raises(rig.RigError, match=r"baud='fast' is not valid"):
+        rig.open_rig("webserial://?baud=fast")
+    with pytest.raises(rig.RigError, match="options go after"):
+        rig.open_rig("webserial://127.0.0.1:8000")
+
+
+def test_without_a_bridge_the_error_says_what_to_do():
+    for b in list(webserial._BRIDGES.values()):
+        b.close()
+    with pytest.raises(rig.RigError, match=r"rig\.webserial\.connect\(\).*Connect USB board"):
+        rig.open_rig("webserial://")
+
+
+def test_a_bridge_without_a_page_says_to_show_the_button():
+    with webserial.Bridge() as b:
+        with pytest.raises(rig.RigError, match=r"no browser page holds a USB board.*Chrome"):
+            rig.open_rig(f"webserial://?bridge={b.port}")
+        t0 = time.monotonic()
+        with pytest.raises(rig.RigError, match="no browser page"):
+            rig.open_rig(f"webserial://?bridge={b.port}&wait=0.3")
+        assert time.monotonic() - t0 >= 0.3
+
+
+def test_the_websocket_wants_the_token_and_a_sane_origin():
+    import tornado.httpclient
+    import tornado.ioloop
+    import tornado.websocket
+
+    async def dial(url, origin):
+        req = tornado.httpclient.HTTPRequest(url, headers={"Origin": origin} if origin else {})
+        try:
+            ws = await tornado.websocket.websocket_connect(req)
+        except tornado.httpclient.HTTPClientError as e:
+            return e.code
+        ws.close()
+        return 101
+
+    with webserial.Bridge() as b:
+        base = f"ws://127.0.0.1:{b.port}/ws"
+
+        def code(url, origin=None):
+            return tornado.ioloop.IOLoop(make_current=False).run_sync(lambda: dial(url, origin))
+
+        assert code(base) == 403  # no token
+        assert code(f"{base}?key=wrong") == 403
+        assert code(f"{base}?key={b.token}", "https://evil.example") == 403
+        assert code(f"{base}?key={b.token}", f"http://127.0.0.1:{b.port}") == 101
+        # the page itself opens only with the token of the notebook's IFrame URL
+        import urllib.error
+        import urllib.request
+
+        with pytest.raises(urllib.error.HTTPError, match="403"):
+            urllib.request.urlopen(f"http://127.0.0.1:{b.port}/")
+        with urllib.request.urlopen(b.url) as r:
+            assert b.token not in r.read().decode()
+
+
+def test_page_html_has_the_uno_filters():
+    text = webserial.page_html().decode()
+    assert '"usbVendorId": 9025' in text and '"usbProductId": 29987' in text  # 0x2341, CH340 0x7523
+    assert "__" not in text.replace("__fakeSerial", "")  # every placeholder filled
+
+
+# ------------------------------------------------------------------ in Chromium
+
+
+@pytest.fixture(scope="module")
+def chromium():
+    path = require_tool("chromium")["chromium"]
+    require(sync_playwright is not None, "needs playwright (pip install playwright)")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=path,
+            args=[*CHROMIUM_ARGS, "--host-resolver-rules=MAP insecure.test 127.0.0.1"],
+            headless=True,
+        )
+        yield browser
+        browser.close()
+
+
+@pytest.fixture
+def bridge():
+    b = webserial.Bridge()
+    yield b
+    b.close()
+
+
+def make_board(baudrate=115200, **kw):
+    require_tool(*SIM_TOOLS)
+    from origami_lab.rig.webserial_fake import FakeBoard
+
+    return FakeBoard("sim://?seed=1", baudrate=baudrate, **kw)
+
+
+@pytest.fixture
+def board():
+    b = make_board()
+    yield b
+    b.close()
+
+
+class Page:
+    """The bridge page in a fresh browser context, its navigator.serial faked (or not)."""
+
+    def __init__(self, browser, bridge, board=None, *, url=None, init_script=None):
+        self.context = browser.new_context()
+        if board is not None:
+            self.context.add_init_script(board.init_script())
+        if init_script:
+            self.context.add_init_script(init_script)
+        self.page = self.context.new_page()
+        self.errors: list[str] = []
+        self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+        self.page.goto(url or bridge.url)
+        self.page.wait_for_function("origamiSerial.ws && origamiSerial.ws.readyState === 1")
+
+    def message(self) -> str:
+        return self.page.evaluate("origamiSerial.message")
+
+    def close(self):
+        self.context.close()
+        assert not self.errors, f"JavaScript errors in the bridge page: {self.errors}"
+
+
+@pytest.fixture
+def open_page(chromium):
+    pages = []
+
+    def make(*args, **kw):
+        p = Page(chromium, *args, **kw)
+        pages.append(p)
+        return p
+
+    yield make
+    for p in pages:
+        p.close()
+
+
+def connected_rig(bridge, page, baud=115200):
+    page.page.click("#connect")
+    bridge.wait_for_board(10)
+    return rig.open_rig(f"webserial://?bridge={bridge.port}&baud={baud}", timeout=10)
+
+
+def stream_without_gaps(r, rate, seconds):
+    r.start_stream(rate)
+    r.read(timeout=2.0)  # the first samples, then the clean stretch
+    s = r.read_for(seconds, timeout=seconds * 3 + 10)
+    st = r.stats
+    dt = np.diff(s["t"])
+    return s, st, dt
+
+
+@pytest.mark.tool
+@pytest.mark.slow
+def test_handshake_and_400_hz_at_115200_baud_for_30_s(bridge, board, open_page):
+    page = open_page(bridge, board)
+    assert "Click Connect USB board" in page.message()
+    with connected_rig(bridge, page) as r:
+        assert r.hello["firmware"] == "origami_rig" and r.hello["rate_max_hz"] == 400
+        assert bridge.port_info == {"usbVendorId": 0x2341, "usbProductId": 0x0043}
+        assert board.resets >= 1  # the page pulsed DTR: the Uno's auto-reset
+        s, st, dt = stream_without_gaps(r, 400, 30.0)
+        assert s["t"][-1] - s["t"][0] >= 30.0
+        assert st["seq_gaps"] == 0 and st["crc_errors"] == 0 and st["overruns"] == 0
+        assert np.all(np.diff(s["seq"].astype(int)) % 65536 == 1)
+        np.testing.assert_allclose(np.median(dt), 1 / 400, rtol=0.02)
+        assert bridge.stats["rx_dropped"] == 0 and bridge.stats["page_dropped"] == 0
+    # the filters the page asked the chooser for are the Uno's
+    filters = page.page.evaluate("window.__fakeSerial.lastFilters")
+    assert {"usbVendorId": 0x1A86, "usbProductId": 0x7523} in filters
+
+
+@pytest.mark.tool
+@pytest.mark.slow
+def test_1500_hz_at_1_mbaud_for_30_s(bridge, open_page):
+    board = make_board(baudrate=1_000_000)
+    try:
+        page = open_page(bridge, board)
+        with connected_rig(bridge, page, baud=1_000_000) as r:
+            assert r.hello["rate_max_hz"] == 1500
+            s, st, _ = stream_without_gaps(r, 1500, 30.0)
+            assert s["t"][-1] - s["t"][0] >= 30.0 and len(s) >= 30 * 1500
+            assert st["seq_gaps"] == 0 and st["crc_errors"] == 0 and st["overruns"] == 0
+    finally:
+        board.close()
+
+
+@pytest.mark.tool
+def test_each_motor_moves_its_own_tendon(bridge, board, open_page):
+    page = open_page(bridge, board)
+    plant = board.ser.plant
+    with connected_rig(bridge, page) as r:
+        r.start_stream(100)
+        for k in range(3):
+            before = plant.snapshot()[0].copy()
+            duties = np.zeros(3)
+            duties[k] = 0.6
+            r.set_motors(duties)
+            r.read_for(0.6)
+            r.stop()
+            r.read_for(0.2)
+            moved = plant.snapshot()[0] - before
+            assert moved[k] < -1e-3, f"motor {k + 1} did not pull tendon {k + 1} in: {moved}"
+            others = np.delete(moved, k)
+            assert np.all(np.abs(others) < 0.1 * abs(moved[k])), moved
+
+
+def assert_watchdog_stops(board, timeout=5.0):
+    h = board.ser.harness
+    assert h.wait_for(lambda: not h.applied().any(), timeout), "the motors still run"
+
+
+@pytest.mark.tool
+def test_closing_the_tab_disconnects_and_the_watchdog_stops_the_motors(bridge, board, open_page):
+    page = open_page(bridge, board)
+    r = connected_rig(bridge, page)
+    r.start_stream(100)
+    r.set_motors([0.3, 0.0, 0.0])
+    h = board.ser.harness
+    assert h.wait_for(lambda: h.applied()[0] > 0.2, 5.0)
+    t_cmd = h.first_event(lambda e: e.motor == 1 and e.in1 == 1).t
+    page.page.close()  # the student closes the tab
+    t0 = time.monotonic()
+    with pytest.raises(rig.RigDisconnected, match="closed or reloaded"):
+        while time.monotonic() - t0 < 5:
+            r.read(timeout=0.05)
+    assert time.monotonic() - t0 < 1.0
+    assert_watchdog_stops(board)
+    stop = h.first_event(lambda e: e.motor == 1 and e.in1 == 0, after=t_cmd)
+    # no host renews the command: the board's own 500 ms watchdog (plus the keepalive's
+    # last renewal, at most 0.2 s before the tab closed) is what stopped it
+    assert stop.t - t_cmd >= 0.45
+    r.close()
+
+
+@pytest.mark.tool
+def test_unplug_mid_stream_keeps_the_buffered_samples(bridge, board, open_page):
+    page = open_page(bridge, board)
+    r = connected_rig(bridge, page)
+    r.start_stream(200)
+    r.read_for(0.5)
+    time.sleep(0.3)  # samples pile up unread in the driver's buffer
+    board.unplug()
+    t0 = time.monotonic()
+    kept = []
+    with pytest.raises(rig.RigDisconnected, match=r"unplugged|went away"):
+        while True:
+            kept.append(r.read(timeout=0.05))
+    assert time.monotonic() - t0 < 1.0
+    assert sum(len(k) for k in kept) >= 40  # the 0.3 s read after the cable was pulled
+    assert "unplugged" in page.message() or "went away" in page.message()
+    r.close()
+
+
+@pytest.mark.tool
+def test_a_reloaded_tab_disconnects_then_takes_the_board_back_without_a_click(
+    bridge, board, open_page
+):
+    page = open_page(bridge, board)
+    r = connected_rig(bridge, page)
+    r.start_stream(50)
+    r.read_for(0.2)
+    page.page.reload()
+    with pytest.raises(rig.RigDisconnected, match=r"closed or reloaded|opened again"):
+        for _ in range(100):
+            r.read(timeout=0.05)
+    r.close()
+    page.page.wait_for_function("origamiSerial.message.includes('remembered')")
+    bridge.wait_for_board(5)
+    with rig.open_rig(f"webserial://?bridge={bridge.port}", timeout=10) as again:
+        again.start_stream(50)
+        assert len(again.read_for(0.3)) > 5
+
+
+@pytest.mark.tool
+def test_a_cancelled_chooser_and_a_busy_port_each_say_so(bridge, board, open_page):
+    page = open_page(bridge, board)
+    page.page.evaluate("window.__fakeSerial.chooser = 'cancel'")
+    page.page.click("#connect")
+    page.page.wait_for_function("origamiSerial.kind === 'cancelled'")
+    with pytest.raises(rig.RigError, match="No board chosen: the chooser closed"):
+        rig.open_rig(f"webserial://?bridge={bridge.port}&wait=2")
+    page.page.evaluate("window.__fakeSerial.chooser = 'pick'")
+    board.busy = True  # another program holds the port
+    page.page.click("#connect")
+    bridge.wait_for_board(5)
+    with pytest.raises(rig.RigError, match="held by another tab or program"):
+        rig.open_rig(f"webserial://?bridge={bridge.port}")
+    assert "held by another tab or program" in page.message()
+    board.busy = False
+    with rig.open_rig(f"webserial://?bridge={bridge.port}", timeout=10) as r:
+        assert r.hello["firmware"] == "origami_rig"
+
+
+@pytest.mark.tool
+def test_a_browser_without_web_serial_names_the_browsers_that_work(bridge, open_page):
+    page = open_page(bridge, init_script="delete Navigator.prototype.serial;")  # as Firefox
+    assert "Chrome" in page.message() and "Edge" in page.message()
+    assert page.page.is_disabled("#connect")
+    with pytest.raises(rig.RigError, match=r"no Web Serial.*Google Chrome, Microsoft Edge"):
+        rig.open_rig(f"webserial://?bridge={bridge.port}&wait=2")
+
+
+@pytest.mark.tool
+def test_an_insecure_origin_says_why_the_chooser_cannot_open(bridge, open_page):
+    # http to a host that is not localhost: not a secure context, so no navigator.serial
+    page = open_page(bridge, url=f"http://insecure.test:{bridge.port}/?key={bridge.token}")
+    assert page.page.evaluate("window.isSecureContext") is False
+    assert "not a secure context" in page.message() and "https" in page.message()
+    with pytest.raises(rig.RigError, match="not a secure context"):
+        rig.open_rig(f"webserial://?bridge={bridge.port}&wait=2")
+
+
+@pytest.mark.tool
+def test_buffers_are_bounded(open_page, board):
+    b = webserial.Bridge(rx_limit=2048)
+    try:
+        page = open_page(b, board)
+        page.page.click("#connect")
+        b.wait_for_board(10)
+        import serial
+
+        ser = serial.serial_for_url(f"webserial://?bridge={b.port}", baudrate=115200, timeout=0.5)
+        ser.write(b"\x00" + wire.encode("STREAM", 1, enable=1, rate_hz=400))
+        time.sleep(1.5)  # nobody reads: about 10 kB arrive
+        assert ser.in_waiting <= 2048
+        assert b.stats["rx_dropped"] > 0
+        ser.write(b"\x00" + wire.encode("STOP_ALL", 2))
+        ser.close()
+    finally:
+        b.close()
