@@ -21,7 +21,9 @@
  *                     for `go` (lock step with a plant); 0 turns it off
  *   go                continue after `sync`
  *   state             print `state ...` now
- *   reset             reset the chip (the Uno's auto-reset, a brown-out); the chip boots again
+ *   reset             an external reset (the Uno's auto-reset on DTR, the reset button):
+ *                     MCUSR gets EXTRF, the chip boots again (into Optiboot with --bootloader)
+ *   flash [ADDR N]    print N bytes of flash from byte address ADDR (default: all of it)
  *   quit              (also on end of input)
  *
  *   ready PTY
@@ -29,7 +31,17 @@
  *   stby T LEVEL
  *   state T D1 A1 B1 D2 A2 B2 D3 A3 B3 STBY    (D = duty, A = IN1, B = IN2)
  *   sync T ...                          same fields as state
+ *   reset T CAUSE                       the chip was reset: external or watchdog
+ *   flash ADDR HEX                      the bytes asked for, two hex digits each
  *   error MESSAGE
+ *
+ * With --bootloader HEX (the Uno's Optiboot, optiboot_atmega328.hex from arduino-core-avr)
+ * the hex is loaded where it says (0x7E00) and the chip starts there, as an Uno's BOOTRST
+ * fuse makes it: Optiboot waits for STK500v1 after an external reset (EXTRF, also set at
+ * start: the auto-reset of the host opening the port) and jumps to the application after
+ * any other. The application is the ELF, or with --erased none (0xFF: the chip comes back
+ * to the bootloader, like a new board). Optiboot's own watchdog reset after programming
+ * boots what it wrote.
  *
  * Build: make -C hardware/sim   (needs libsimavr-dev, libsimavrparts1)
  */
@@ -54,6 +66,7 @@
 #include <parts/uart_pty.h>
 #include <sim_avr.h>
 #include <sim_elf.h>
+#include <sim_hex.h>
 
 #define N_MOTORS 3
 #define SERVICE_HZ 1000      /* commands, pacing and PWM time-outs every 1 ms of board time */
@@ -287,6 +300,26 @@ static int reset_pending;
 static int waiting_go;
 static uint64_t sync_us, next_sync_us;
 
+/* Print flash bytes [addr, addr + n) as hex. */
+static void dump_flash(uint32_t addr, uint32_t n) {
+  uint32_t size = avr->flashend + 1;
+  if (addr > size || n > size - addr) {
+    report("error flash %lu %lu is outside the %lu bytes of flash", (unsigned long)addr,
+           (unsigned long)n, (unsigned long)size);
+    return;
+  }
+  static const char digits[] = "0123456789abcdef";
+  char *line = malloc(2 * (size_t)n + 1);
+  if (!line) return;
+  for (uint32_t i = 0; i < n; i++) {
+    line[2 * i] = digits[avr->flash[addr + i] >> 4];
+    line[2 * i + 1] = digits[avr->flash[addr + i] & 15];
+  }
+  line[2 * n] = 0;
+  report("flash %lu %s", (unsigned long)addr, line);
+  free(line);
+}
+
 static void report_state(const char *tag) {
   char buf[256];
   int n = snprintf(buf, sizeof buf, "%s %llu", tag, (unsigned long long)board_us());
@@ -325,6 +358,11 @@ static void command(char *line) {
     report_state("state");
   } else if (!strcmp(word, "reset")) {
     reset_pending = 1; /* not here: this runs inside a cycle timer that avr_reset clears */
+  } else if (!strcmp(word, "flash")) {
+    unsigned long addr = 0, n = avr->flashend + 1;
+    int got = sscanf(line, "%*s %lu %lu", &addr, &n);
+    if (got == 1) n = avr->flashend + 1 - addr;
+    dump_flash(addr, n);
   } else if (!strcmp(word, "quit")) {
     quitting = 1;
   } else {
@@ -393,17 +431,29 @@ static avr_cycle_count_t service(avr_t *a, avr_cycle_count_t when, void *param) 
     report_state("sync");
     waiting_go = 1;
     while (waiting_go && !quitting) read_commands(-1);
-    pace_rebase();
+    /* no pace_rebase() here: the plant's turn is wall time that passes as on the bench,
+     * and pace_wait() rebases only once the chip falls 0.1 s behind */
   }
   pace_wait();
   return when + avr->frequency / SERVICE_HZ;
 }
 
-/* The RESET pin pulled low and released (the Uno's auto-reset, a brown-out): simavr
- * clears the registers, the pending interrupts and every cycle timer, so the harness
- * puts back its own timer and what the world outside the chip holds on its pins. */
-static void reset_chip(void) {
-  avr_reset(avr);
+/* Every reset of the chip, whoever asks for it: simavr clears the registers, the pending
+ * interrupts and every cycle timer, so the harness puts back its own timer and what the
+ * world outside the chip holds on its pins. Its watchdog resets the chip inside avr_run
+ * (Optiboot after programming, a hung sketch): avr->reset, chained below, marks it. */
+#define MCUSR_ADDR 0x54      /* MCUSR in data space (I/O 0x34) */
+#define EXTRF_BIT (1 << 1)
+#define WDRF_BIT (1 << 3)
+static void (*core_reset)(avr_t *);
+static int chip_was_reset;
+
+static void on_core_reset(avr_t *a) {
+  if (core_reset) core_reset(a);
+  chip_was_reset = 1;
+}
+
+static void after_reset(const char *cause) {
   for (int k = 0; k < N_MOTORS; k++) {
     motor[k].have_rise = motor[k].have_fall = 0;
     motor[k].candidate = -1;
@@ -417,6 +467,64 @@ static void reset_chip(void) {
   if (sync_us) next_sync_us = board_us() + sync_us;
   avr_cycle_timer_register(avr, avr->frequency / SERVICE_HZ, service, NULL);
   pace_rebase();
+  report("reset %llu %s", (unsigned long long)board_us(), cause);
+}
+
+/* The RESET pin pulled low and released (the Uno's auto-reset, the button). */
+static void reset_chip(void) {
+  avr_reset(avr);
+  avr->data[MCUSR_ADDR] |= EXTRF_BIT;
+}
+
+/* Load an Intel-hex bootloader into flash; return its lowest byte address, or -1.
+ *
+ * Debian's optiboot_atmega328.hex (Optiboot 4.4 rebuilt with gcc-avr 5.4) is 532 bytes
+ * at 0x7E00: its last 20 (the end of watchdogConfig, and appStart) lie past the 32 KB,
+ * and its version word at 0x7FFE falls on watchdogConfig's first store, the one that
+ * opens the watchdog's timed sequence (WDCE). Taken as is, the prescaler could never
+ * change and the bootloader would give up 16 ms after the last byte instead of 1 s. So
+ * the harness keeps the code where two records overlap (the first record wins) and gives
+ * the flash array room for the overhang. simavr runs straight-line code there in place
+ * (watchdogConfig works), but wraps relative calls at 0x8000 as the chip does, so
+ * `rcall appStart` lands on 0x0004: the application's INT0 vector, which in a sketch is
+ * `jmp __bad_interrupt` -> `jmp 0`, so the sketch starts (and turns the watchdog off
+ * itself). An erased chip therefore goes through 16 ms watchdog resets outside a
+ * programming session. Never burn this hex onto a real board: the Arduino IDE's own
+ * 500-byte build of the same source fits. */
+static long load_bootloader(const char *path) {
+  ihex_chunk_p chunk = NULL;
+  int n = read_ihex_chunks(path, &chunk);  /* warns (stderr) about record type 03 */
+  if (n <= 0) return -1;
+  uint32_t end = avr->flashend + 1, size = end;
+  for (int i = 0; i < n; i++)
+    if (chunk[i].baseaddr + chunk[i].size > end) end = chunk[i].baseaddr + chunk[i].size;
+  if (end > size) {
+    fprintf(stderr, "origami_sim: %s runs to 0x%x, past the flash (0x%x): run in place\n",
+            path, end, size);
+    uint8_t *grown = realloc(avr->flash, end + 4);
+    if (!grown) return -1;
+    avr->flash = grown;
+    memset(avr->flash + size, 0xff, end + 4 - size);
+  }
+  uint8_t *loaded = calloc(end, 1);
+  if (!loaded) return -1;
+  long start = -1;
+  for (int i = 0; i < n; i++) {
+    for (uint32_t k = 0; k < chunk[i].size; k++) {
+      uint32_t a = chunk[i].baseaddr + k;
+      if (loaded[a]) {
+        fprintf(stderr, "origami_sim: %s: 0x%x is loaded twice, the first record kept\n", path,
+                a);
+        continue;
+      }
+      avr->flash[a] = chunk[i].data[k];
+      loaded[a] = 1;
+    }
+    if (start < 0 || chunk[i].baseaddr < (uint32_t)start) start = chunk[i].baseaddr;
+  }
+  free(loaded);
+  free_ihex_chunks(chunk);
+  return start;
 }
 
 /* ------------------------------------------------------------------ main */
@@ -424,7 +532,8 @@ static void reset_chip(void) {
 static void usage(const char *argv0) {
   fprintf(stderr,
           "usage: %s [--mcu atmega328p] [--freq HZ] [--vref MV] [--pace F] [--paused] "
-          "FIRMWARE.elf\n",
+          "[--bootloader OPTIBOOT.hex [--erased]] FIRMWARE.elf\n"
+          "       (with --erased no FIRMWARE.elf: the application flash stays 0xFF)\n",
           argv0);
   exit(2);
 }
@@ -435,19 +544,21 @@ static void log_to_stderr(avr_t *a, const int level, const char *fmt, va_list ap
 }
 
 int main(int argc, char **argv) {
-  const char *mcu = "atmega328p", *elf = NULL;
+  const char *mcu = "atmega328p", *elf = NULL, *bootloader = NULL;
   uint32_t freq = 16000000;
-  int paused = 0;
+  int paused = 0, erased = 0;
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--mcu") && i + 1 < argc) mcu = argv[++i];
     else if (!strcmp(argv[i], "--freq") && i + 1 < argc) freq = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--vref") && i + 1 < argc) vref_mv = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--pace") && i + 1 < argc) pace = atof(argv[++i]);
     else if (!strcmp(argv[i], "--paused")) paused = 1;
+    else if (!strcmp(argv[i], "--bootloader") && i + 1 < argc) bootloader = argv[++i];
+    else if (!strcmp(argv[i], "--erased")) erased = 1;
     else if (argv[i][0] == '-') usage(argv[0]);
     else elf = argv[i];
   }
-  if (!elf) usage(argv[0]);
+  if (erased ? (elf || !bootloader) : !elf) usage(argv[0]);
 
   /* Reports on the original stdout; everything simavr prints goes to stderr. */
   out = fdopen(dup(1), "w");
@@ -456,7 +567,7 @@ int main(int argc, char **argv) {
 
   elf_firmware_t fw;
   memset(&fw, 0, sizeof fw);
-  if (elf_read_firmware(elf, &fw) != 0) {
+  if (elf && elf_read_firmware(elf, &fw) != 0) {
     report("error cannot read firmware %s", elf);
     return 1;
   }
@@ -469,7 +580,20 @@ int main(int argc, char **argv) {
   avr->log = LOG_ERROR;
   fw.frequency = freq;
   strncpy(fw.mmcu, mcu, sizeof fw.mmcu - 1);
-  avr_load_firmware(avr, &fw);
+  if (elf) avr_load_firmware(avr, &fw);
+  if (bootloader) {
+    long boot = load_bootloader(bootloader);
+    if (boot < 0) {
+      report("error cannot load the bootloader %s into flash", bootloader);
+      return 1;
+    }
+    /* the BOOTRST fuse: reset into the boot section; code runs anywhere in flash */
+    avr->reset_pc = avr->pc = (avr_flashaddr_t)boot;
+    avr->codeend = avr->flashend;
+    avr->data[MCUSR_ADDR] |= EXTRF_BIT;  /* the auto-reset as the host opens the port */
+  }
+  core_reset = avr->reset;
+  avr->reset = on_core_reset;
   avr->frequency = freq;
   avr->vcc = avr->avcc = avr->aref = vref_mv;
 
@@ -501,9 +625,15 @@ int main(int argc, char **argv) {
   pace_rebase();
   while (!quitting) {
     int state = avr_run(avr);
+    const char *cause = avr->data[MCUSR_ADDR] & WDRF_BIT ? "watchdog" : "other";
     if (reset_pending) {
       reset_pending = 0;
       reset_chip();
+      cause = "external";
+    }
+    if (chip_was_reset) {
+      chip_was_reset = 0;
+      after_reset(cause);
       continue;
     }
     if (state == cpu_Done || state == cpu_Crashed) {

@@ -37,10 +37,25 @@ URL options (all optional):
     Lock-step period of the plant [µs of board time] (default 1000).
 ``noise=V``
     ADC input noise [V rms], replacing the plant's default.
+``bootloader=1``
+    The Uno's real bootloader, Optiboot (:data:`OPTIBOOT_HEX`, from arduino-core-avr), at
+    0x7E00 with the chip starting there as the Uno's BOOTRST fuse makes it. It listens
+    for STK500v1 at 115,200 baud for 1 s after an external reset (the chip starts as
+    after one: the auto-reset of the host opening the port), then starts the
+    application; after programming, its watchdog reset boots what it wrote. Program it
+    with :mod:`origami_lab.stk500` or avrdude on ``ser.harness.pty``.
+``app=firmware | erased``
+    With ``bootloader=1``: the application flash holds the kit's firmware (default) or
+    is erased (0xFF, a new board: the chip stays in the bootloader's reach until
+    something is flashed).
 
 The baud rate the port is opened with picks the firmware build (115,200 or 1,000,000).
 Behind the port: ``ser.harness`` (:class:`Harness`), ``ser.plant`` (the truth, for
 scoring only, or None).
+
+As on the Uno, asserting DTR (``ser.dtr = True`` after ``False``) resets the chip: the
+auto-reset capacitor from the USB chip's DTR to RESET turns the edge into a short pulse.
+Opening the port does not: the chip boots once the port is open. RTS is not wired.
 """
 
 from __future__ import annotations
@@ -73,6 +88,18 @@ TOOLS = ("make", "avr-gcc", "avr-size", "cc")
 """Executables :func:`build` runs (:func:`build_firmware` needs all but ``cc``)."""
 BAUDRATES = (115200, 1000000)
 """The firmware builds :func:`build` knows (HELLO's rate limits depend on it)."""
+OPTIBOOT_HEX = Path(
+    "/usr/share/arduino/hardware/arduino/avr/bootloaders/optiboot/optiboot_atmega328.hex"
+)
+"""The Uno's bootloader as Debian's arduino-core-avr ships it (Optiboot 4.4, 0x7E00).
+
+Debian rebuilt it with gcc-avr 5.4: 532 bytes, so 20 run past the 32 KB flash, and its
+version word at 0x7FFE lands on the first store of ``watchdogConfig``. The harness keeps
+the code there and runs the overhang in place, so the session behaves as on an Uno
+(1 s timeout, 3 LED flashes, a watchdog reset after programming); see
+``load_bootloader`` in hardware/sim/origami_sim.c for what differs. A real ATmega328P
+would wrap at 0x8000: burn the Arduino IDE's own ``optiboot_atmega328.hex`` (500 bytes)
+onto a board, never this one."""
 
 
 class SimUnavailable(SerialException):
@@ -197,14 +224,18 @@ class Harness:
 
     Parameters
     ----------
-    elf : path
-        The firmware to run.
+    elf : path or None
+        The firmware to run; None (with ``bootloader``) leaves the application flash
+        erased (0xFF).
     executable : path
         ``hardware/sim/build/origami_sim``.
     pace : float
         Board time per wall time; 0 runs as fast as the host allows.
     paused : bool
         Wait for :meth:`start` (so a host can open the pty before the boot HELLO).
+    bootloader : path, optional
+        An Intel-hex bootloader (:data:`OPTIBOOT_HEX`) loaded where it says; the chip
+        starts there and an external reset (:meth:`reset`) brings it back there.
 
     Attributes
     ----------
@@ -217,11 +248,21 @@ class Harness:
     events : deque of MotorState
         Every change reported, oldest first (up to 100,000); ``motor == 0`` marks STBY
         (its level in ``duty``).
+    resets : deque of (float, str)
+        Board time [s] and cause (``external``, ``watchdog``, ``other``) of each reset of
+        the chip, oldest first (up to 1,000).
     """
 
-    def __init__(self, elf, executable, *, pace: float = 1.0, paused: bool = True) -> None:
+    def __init__(self, elf, executable, *, pace: float = 1.0, paused: bool = True,
+                 bootloader=None) -> None:  # fmt: skip
+        if elf is None and bootloader is None:
+            raise ValueError("an erased application (elf=None) needs a bootloader")
+        args = [str(executable), "--pace", str(pace), *(["--paused"] if paused else [])]
+        if bootloader is not None:
+            args += ["--bootloader", str(bootloader)]
+        args += ["--erased"] if elf is None else [str(elf)]
         self._proc = subprocess.Popen(
-            [str(executable), "--pace", str(pace), *(["--paused"] if paused else []), str(elf)],
+            args,
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -238,6 +279,8 @@ class Harness:
         self.t = 0.0
         self.events: deque[MotorState] = deque(maxlen=100_000)
         self.errors: list[str] = []
+        self.resets: deque[tuple[float, str]] = deque(maxlen=1000)
+        self._flash: deque[tuple[int, bytes]] = deque()
         self.on_sync: Callable[[float, np.ndarray], None] | None = None
         self._cond = threading.Condition()
         self._replies: deque[list[str]] = deque()
@@ -274,8 +317,28 @@ class Harness:
         self.send(f"pace {float(pace)}")
 
     def reset(self) -> None:
-        """Reset the chip, as the Uno's auto-reset does when the port opens; it boots again."""
+        """An external reset, as the Uno's auto-reset on DTR or its button: the chip boots again.
+
+        MCUSR gets EXTRF, so with a bootloader the chip waits for STK500v1 for 1 s.
+        """
         self.send("reset")
+
+    def read_flash(self, address: int = 0, n: int | None = None, timeout: float = 5.0) -> bytes:
+        """``n`` bytes of the chip's flash from byte ``address`` (default: all 32 KB).
+
+        The harness copies them between two instructions, so a page being written by the
+        bootloader right now is either all old or all new.
+        """
+        with self._cond:
+            self._flash.clear()
+            n_errors = len(self.errors)
+        self.send(f"flash {int(address)}" + ("" if n is None else f" {int(n)}"))
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._flash or len(self.errors) > n_errors, timeout):
+                raise SerialException("the simavr harness did not answer `flash`")
+            if not self._flash:
+                raise SerialException(f"the simavr harness refused `flash`: {self.errors[-1]}")
+            return self._flash.popleft()[1]
 
     def state(self, timeout: float = 5.0) -> tuple[float, np.ndarray, int]:
         """Board time [s], applied duties (3,) and STBY now, asked of the harness."""
@@ -332,6 +395,11 @@ class Harness:
                     self._replies.append(f[1:])
                 elif f[0] == "error":
                     self.errors.append(line.strip())
+                elif f[0] == "reset":
+                    self.t = int(f[1]) * 1e-6
+                    self.resets.append((self.t, f[2]))
+                elif f[0] == "flash":
+                    self._flash.append((int(f[1]), bytes.fromhex(f[2] if len(f) > 2 else "")))
                 self._cond.notify_all()
             if f[0] == "sync":
                 t, duties, _ = _parse_state(f[1:])
@@ -428,7 +496,8 @@ def _parse(url: str) -> dict:
     parts = urllib.parse.urlsplit(url)
     if parts.scheme != "sim":
         raise SerialException(f"expected a sim://?... URL, got {url!r}")
-    opts: dict = {"seed": 0, "speed": 1.0, "plant": 1, "step_us": 1000, "noise": None}
+    opts: dict = {"seed": 0, "speed": 1.0, "plant": 1, "step_us": 1000, "noise": None,
+                  "bootloader": 0, "app": "firmware"}  # fmt: skip
     for key, values in urllib.parse.parse_qs(parts.query, keep_blank_values=True).items():
         if key not in opts:
             raise SerialException(f"{url}: unknown option {key!r}, expected one of {list(opts)}")
@@ -440,14 +509,23 @@ def _parse(url: str) -> dict:
                     raise ValueError
             elif key == "noise":
                 opts[key] = float(v)
+            elif key == "app":
+                if v not in ("firmware", "erased"):
+                    raise ValueError
+                opts[key] = v
             else:
                 opts[key] = int(v)
         except ValueError:
             raise SerialException(
-                f"{url}: option {key}={v!r} is not valid (a number; speed: > 0 or 'max')"
+                f"{url}: option {key}={v!r} is not valid (a number; speed: > 0 or 'max'; "
+                "app: firmware or erased)"
             ) from None
     if opts["step_us"] < 10:
         raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
+    if opts["app"] == "erased" and not opts["bootloader"]:
+        raise SerialException(
+            f"{url}: app=erased needs bootloader=1 (a chip with nothing in flash runs nothing)"
+        )
     return opts
 
 
@@ -461,7 +539,17 @@ class Serial(serialposix.Serial):
         self.options = o
         self.paced_by_reader = False
         elf, executable = build(self._baudrate if self._baudrate in BAUDRATES else 115200)
-        self.harness = Harness(elf, executable, pace=o["speed"], paused=True)
+        bootloader = None
+        if o["bootloader"]:
+            bootloader = OPTIBOOT_HEX
+            if not bootloader.is_file():
+                raise SimUnavailable(
+                    f"bootloader=1 needs Optiboot ({bootloader}): apt-get install arduino-core-avr"
+                )
+            if o["app"] == "erased":
+                elf = None
+        self.harness = Harness(elf, executable, pace=o["speed"], paused=True,
+                               bootloader=bootloader)  # fmt: skip
         self.plant = None
         try:
             if o["plant"]:
@@ -475,6 +563,7 @@ class Serial(serialposix.Serial):
                 self.plant = Plant(params, seed=o["seed"])
                 self.link = PlantLink(self.harness, self.plant, o["step_us"])
             url, self.portstr = self._port, self.harness.pty
+            self._dtr_line = self._dtr_state  # opening is no edge: the chip boots below
             try:
                 super().open()
             finally:
@@ -483,6 +572,18 @@ class Serial(serialposix.Serial):
         except BaseException:
             self.harness.close()
             raise
+
+    def _update_dtr_state(self) -> None:
+        """DTR asserted after being released resets the chip (the Uno's auto-reset).
+
+        A pty has no modem lines (TIOCMBIS fails there), so the edge goes to the harness.
+        """
+        if self._dtr_state and not self._dtr_line:
+            self.harness.reset()
+        self._dtr_line = self._dtr_state
+
+    def _update_rts_state(self) -> None:
+        """RTS is not wired on the Uno (nor on a pty): nothing to do."""
 
     def truth_now(self):
         """(lengths (3,), Config, tip (3,)) of the coupled plant now (as ``mock://``'s)."""
@@ -500,6 +601,7 @@ class Serial(serialposix.Serial):
 
 __all__ = [
     "APT_PACKAGES",
+    "OPTIBOOT_HEX",
     "Harness",
     "MotorState",
     "PlantLink",
