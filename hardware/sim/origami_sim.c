@@ -476,21 +476,21 @@ static void reset_chip(void) {
   avr->data[MCUSR_ADDR] |= EXTRF_BIT;
 }
 
-/* Load an Intel-hex bootloader into flash; return its lowest byte address, or -1.
+/* Load an Intel-hex bootloader into flash, record after record as a programmer writes
+ * them; return its lowest byte address, or -1.
  *
  * Debian's optiboot_atmega328.hex (Optiboot 4.4 rebuilt with gcc-avr 5.4) is 532 bytes
  * at 0x7E00: its last 20 (the end of watchdogConfig, and appStart) lie past the 32 KB,
- * and its version word at 0x7FFE falls on watchdogConfig's first store, the one that
- * opens the watchdog's timed sequence (WDCE). Taken as is, the prescaler could never
- * change and the bootloader would give up 16 ms after the last byte instead of 1 s. So
- * the harness keeps the code where two records overlap (the first record wins) and gives
- * the flash array room for the overhang. simavr runs straight-line code there in place
- * (watchdogConfig works), but wraps relative calls at 0x8000 as the chip does, so
- * `rcall appStart` lands on 0x0004: the application's INT0 vector, which in a sketch is
- * `jmp __bad_interrupt` -> `jmp 0`, so the sketch starts (and turns the watchdog off
- * itself). An erased chip therefore goes through 16 ms watchdog resets outside a
- * programming session. Never burn this hex onto a real board: the Arduino IDE's own
- * 500-byte build of the same source fits. */
+ * and its version word at 0x7FFE, written last, lands on watchdogConfig's first store
+ * (the WDCE write that opens the watchdog's timed sequence). The harness gives the flash
+ * array room for the overhang, which simavr runs in place; it wraps relative calls at
+ * 0x8000 as the chip does, so `rcall appStart` lands on 0x0004, the application's INT0
+ * vector, which in a sketch is `jmp __bad_interrupt` -> `jmp 0`: the sketch starts and
+ * turns the watchdog off itself. simavr 1.6 keeps Optiboot's 1 s timeout despite the
+ * lost WDCE store; an erased chip, whose watchdog appStart never turns off, goes through
+ * 16 ms watchdog resets outside a programming session. A real ATmega328P would wrap at
+ * 0x8000: never burn this hex onto a board (the Arduino IDE's own 500-byte build of the
+ * same source fits). */
 static long load_bootloader(const char *path) {
   ihex_chunk_p chunk = NULL;
   int n = read_ihex_chunks(path, &chunk);  /* warns (stderr) about record type 03 */
@@ -506,23 +506,11 @@ static long load_bootloader(const char *path) {
     avr->flash = grown;
     memset(avr->flash + size, 0xff, end + 4 - size);
   }
-  uint8_t *loaded = calloc(end, 1);
-  if (!loaded) return -1;
   long start = -1;
   for (int i = 0; i < n; i++) {
-    for (uint32_t k = 0; k < chunk[i].size; k++) {
-      uint32_t a = chunk[i].baseaddr + k;
-      if (loaded[a]) {
-        fprintf(stderr, "origami_sim: %s: 0x%x is loaded twice, the first record kept\n", path,
-                a);
-        continue;
-      }
-      avr->flash[a] = chunk[i].data[k];
-      loaded[a] = 1;
-    }
+    memcpy(avr->flash + chunk[i].baseaddr, chunk[i].data, chunk[i].size);
     if (start < 0 || chunk[i].baseaddr < (uint32_t)start) start = chunk[i].baseaddr;
   }
-  free(loaded);
   free_ihex_chunks(chunk);
   return start;
 }

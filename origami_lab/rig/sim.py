@@ -93,13 +93,13 @@ OPTIBOOT_HEX = Path(
 )
 """The Uno's bootloader as Debian's arduino-core-avr ships it (Optiboot 4.4, 0x7E00).
 
-Debian rebuilt it with gcc-avr 5.4: 532 bytes, so 20 run past the 32 KB flash, and its
-version word at 0x7FFE lands on the first store of ``watchdogConfig``. The harness keeps
-the code there and runs the overhang in place, so the session behaves as on an Uno
-(1 s timeout, 3 LED flashes, a watchdog reset after programming); see
-``load_bootloader`` in hardware/sim/origami_sim.c for what differs. A real ATmega328P
-would wrap at 0x8000: burn the Arduino IDE's own ``optiboot_atmega328.hex`` (500 bytes)
-onto a board, never this one."""
+Debian rebuilt it with gcc-avr 5.4: 532 bytes, so 20 run past the 32 KB flash (the
+harness runs them in place), and its version word at 0x7FFE overwrites one instruction.
+On the simulated chip the session still behaves as on an Uno (3 LED flashes, a 1 s
+timeout, a watchdog reset into the new firmware after programming); ``load_bootloader``
+in hardware/sim/origami_sim.c says what differs. A real ATmega328P would wrap at
+0x8000: burn the Arduino IDE's own ``optiboot_atmega328.hex`` (500 bytes) onto a board,
+never this one."""
 
 
 class SimUnavailable(SerialException):
