@@ -164,7 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--sheet",
         default="vls230",
-        help="vls230 (default, 406×305 mm bed), A3, A4, letter, or WxH in mm",
+        help="vls230 (default, 406×305 mm bed), A3, A4, letter, or WxH in mm "
+        "(at most 3210×2210, the largest laser bed)",
     )
     p.set_defaults(func=_cmd_pattern)
 

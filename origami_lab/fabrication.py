@@ -91,18 +91,30 @@ class LaserSettings:
         raise ValueError(f"operation must be 'cut', 'mountain' or 'valley', got {op!r}")
 
 
+#: The largest laser bed a sheet may fill, (long side, short side) [m]: 3210 × 2210 mm,
+#: the working area of the largest flatbed CO2 laser cutters sold (large-format machines
+#: such as Trotec's SP3000). Assumption: no teaching lab has a bigger bed, so a bigger
+#: sheet is a slip (metres typed for millimetres), and refusing it also bounds the work
+#: of laying parts out on it.
+LARGEST_BED = (3.21, 2.21)
+
+
 @dataclass(frozen=True)
 class Sheet:
-    """A sheet of PET on the laser bed: ``width`` × ``height`` [m]."""
+    """A sheet of PET on the laser bed: ``width`` × ``height`` [m], either way round no
+    larger than :data:`LARGEST_BED`."""
 
     width: float
     height: float
     name: str = "custom"
 
     def __post_init__(self) -> None:
-        if not (self.width > 0 and self.height > 0):
+        w, h = self.width, self.height
+        positive = w > 0 and h > 0  # NaN fails too
+        if not (positive and max(w, h) <= LARGEST_BED[0] and min(w, h) <= LARGEST_BED[1]):
             raise ValueError(
-                f"sheet size must be positive, got {self.width!r} m × {self.height!r} m"
+                f"sheet size must be positive and fit the largest laser bed, "
+                f"{LARGEST_BED[0] / MM:g} × {LARGEST_BED[1] / MM:g} mm, got {w!r} m × {h!r} m"
             )
 
     def __str__(self) -> str:
@@ -705,23 +717,26 @@ class YoshimuraPattern:
                 f"inside {m / MM:g} mm margins; use a larger sheet or fewer units "
                 f"(n_units = {self.n_units})"
             )
-        patches = []
-        cols, rows = self._patch_grid(sw - w - 3 * m, sh - 2 * m)  # right of the strip
-        for c in range(cols):
-            for r in range(rows):
-                patches.append((2 * m + w + c * (self.a3 + m), m + r * (self.patch_height + m)))
-        if len(patches) < need:  # then above the strip
-            cols, rows = self._patch_grid(w, sh - h - 3 * m)
-            for r in range(rows):
-                for c in range(cols):
-                    patches.append((m + c * (self.a3 + m), 2 * m + h + r * (self.patch_height + m)))
-        if len(patches) < need:
+        # Two blocks of free places: columns right of the strip, then rows above it. Only
+        # the places the pattern needs are listed (a large sheet has millions).
+        dx, dy = self.a3 + m, self.patch_height + m
+        right = self._patch_grid(sw - w - 3 * m, sh - 2 * m)
+        above = self._patch_grid(w, sh - h - 3 * m)
+        n_right, n_above = right[0] * right[1], above[0] * above[1]
+        if n_right + n_above < need:
             raise ValueError(
                 f"pattern does not fit: the {w / MM:.1f} × {h / MM:.1f} mm strip fits the sheet "
-                f"{self.sheet} but only {len(patches)} of its {need} reinforcement patches "
+                f"{self.sheet} but only {n_right + n_above} of its {need} reinforcement patches "
                 f"({self.a3 / MM:g} × {self.patch_height / MM:g} mm) do; use a larger sheet"
             )
-        return {"strip": (m, m), "patches": patches[:need]}
+        patches = []
+        for k in range(min(need, n_right)):  # column by column
+            c, r = divmod(k, right[1])
+            patches.append((2 * m + w + c * dx, m + r * dy))
+        for k in range(need - len(patches)):  # then row by row
+            r, c = divmod(k, above[0])
+            patches.append((m + c * dx, 2 * m + h + r * dy))
+        return {"strip": (m, m), "patches": patches}
 
     def _operations(self) -> dict[str, list]:
         """Sheet-placed geometry [m, y up] by operation: lines, polygons and circles."""

@@ -56,6 +56,13 @@ def test_pattern_custom_sheet_and_bad_sheet(tmp_path, capsys):
     assert "sheet must be one of" in capsys.readouterr().err
 
 
+def test_pattern_refuses_a_sheet_no_laser_bed_has(tmp_path, capsys):
+    # 1 km square: it ran away (9 GB in 20 s) listing every patch place on the sheet.
+    assert main(["pattern", "--out", str(tmp_path / "x"), "--sheet", "1e6x1e6"]) == 2
+    assert "largest laser bed, 3210 × 2210 mm" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
 def test_monitor_prints_the_handshake_and_the_samples(capsys):
     assert main(["monitor", "mock://?seed=1&speed=max", "--seconds", "2"]) == 0
     out = capsys.readouterr().out.splitlines()

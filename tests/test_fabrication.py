@@ -34,7 +34,7 @@ def patterns():
                 a1=a1, a3=a3, a2=a1 + a3, h1=h1, n_sides=n, n_units=units, sheet=sheet
             )
 
-        tall = make(0.2, fab.Sheet(10.0, 10.0))  # rows this tall always fold: it gives the gap
+        tall = make(0.2, fab.Sheet(*fab.LARGEST_BED))  # rows this tall always fold: the gap
         return make(slack * (tall.r_mid - tall.p1), fab.Sheet(2.0, 2.0))
 
     return st.builds(
@@ -428,3 +428,30 @@ def test_committed_laser_file_is_what_the_code_generates(tmp_path):
         "hardware/laser/ is stale: regenerate it with "
         "origami-lab pattern --out hardware/laser (then keep only the SVG)"
     )
+
+
+@pytest.mark.parametrize("text", ["1e6x1e6", "3300x1000", "2300x2300", "infx100", "nanx100"])
+def test_sheets_no_laser_bed_has_are_refused(text):
+    with pytest.raises(ValueError, match=r"largest laser bed.*3210 × 2210 mm"):
+        fab.parse_sheet(text)
+
+
+def test_the_largest_bed_is_taken_either_way_round():
+    assert fab.parse_sheet("3210x2210").width == pytest.approx(3.21)
+    assert fab.parse_sheet("2210x3210").height == pytest.approx(3.21)
+
+
+def test_placing_patches_costs_what_the_pattern_needs_not_the_sheet():
+    import tracemalloc
+
+    # Small patches, no margins, the largest bed: about 7e5 free patch places on the sheet,
+    # of which the pattern needs 30. Placing them must not list every place.
+    tracemalloc.start()
+    try:
+        small = {"a3": 0.003, "a2": 0.053, "patch_height": 0.003, "hole_offset": 0.0002}
+        p = fab.YoshimuraPattern(**small, hole_diameter=1e-4, margin=0.0, sheet=fab.Sheet(3.2, 2.2))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(p.layout()["patches"]) == p.n_holes == 30
+    assert peak < 5e6, f"{peak / 1e6:.0f} MB to place {p.n_holes} patches"
