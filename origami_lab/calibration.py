@@ -42,8 +42,11 @@ own.
 Files
 -----
 :meth:`LengthMap.save` and :meth:`TendonMaps.save` write versioned JSON
-(``{"format": ..., "version": 1, ...}``). Loading a file with a missing field, another
-version, truncated JSON or a map that is not monotonic over its range raises
+(``{"format": ..., "version": 1, ...}``). Loading is as strict as a schema: a missing or
+unknown field, a value of the wrong type (a string where numbers belong, ``true`` for a
+version), a polynomial of degree above :data:`MAX_DEGREE`, another version, JSON that
+is truncated, nested too deep or holds absurd integers, a file over
+:data:`MAX_FILE_BYTES`, or a map that is not monotonic over its range raises
 :class:`CalibrationFileError` naming the file and the field.
 """
 
@@ -52,15 +55,26 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
+from origami_lab import _json
+
 #: Version of the JSON files this module writes and reads.
 FORMAT_VERSION = 1
+#: Highest polynomial degree fitted or read; a cubic is the paper's, and a least-squares
+#: polynomial beyond about 20 is numerically meaningless.
+MAX_DEGREE = 20
+#: Largest calibration file read [bytes]; three cubic maps take about 2 kB.
+MAX_FILE_BYTES = 1_000_000
 _UNITS = {"r": "ohm", "l": "m"}  # what a saved map's "units" field must say
+_MAP_FIELDS = {"normalization", "r_center", "r_scale", "r_range", "coef", "coef_stderr"}
+_MAP_FIELDS |= {"r2", "rmse", "n_points", "units"}
+_HEADER_FIELDS = {"format", "version"}
 
 #: The paper's cubic a, b, c, d (Sec. III-B), ascending powers; see the module docstring
 #: for the normalization ("drop") and units (l in m) that make it plausible.
@@ -121,9 +135,9 @@ def _check_degree(degree) -> int:
     if (
         isinstance(degree, bool)
         or not isinstance(degree, numbers.Real)
-        or not (math.isfinite(degree) and int(degree) == degree and degree >= 1)
+        or not (math.isfinite(degree) and int(degree) == degree and 1 <= degree <= MAX_DEGREE)
     ):
-        raise ValueError(f"degree must be an integer >= 1, got {degree!r}")
+        raise ValueError(f"degree must be an integer in [1, {MAX_DEGREE}], got {degree!r}")
     return int(degree)
 
 
@@ -312,14 +326,46 @@ def normalization_params(r, normalization: str = "drop", r0: float | None = None
     raise ValueError(f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}")
 
 
-def _floats(values, name: str) -> tuple[float, ...]:
+_JSON_TYPES = ((bool, "true"), (str, "a string"), (dict, "an object"), (list, "a list"))
+
+
+def _json_type(v) -> str:
+    """How a JSON value reads in a message: ``true``, ``a string``, ``an object`` …"""
+    if v is False:
+        return "false"
+    if v is None:
+        return "null"
+    return next((name for kind, name in _JSON_TYPES if isinstance(v, kind)), type(v).__name__)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _number(v, name: str) -> float:
+    """A JSON number as a finite float; anything else (a string, true, null) is refused."""
+    if not _is_number(v):
+        raise _FieldError(name, f"must be a number, got {_json_type(v)}")
     try:
-        out = tuple(float(v) for v in values)
-    except (TypeError, ValueError):
-        raise _FieldError(name, f"must be a list of numbers, got {values!r}") from None
-    if not all(np.isfinite(out)):
-        raise _FieldError(name, f"must be finite numbers, got {list(values)!r}")
+        out = float(v)
+    except OverflowError:
+        out = math.inf
+    if not math.isfinite(out):
+        raise _FieldError(name, f"must be a finite number, got {v!r}")
     return out
+
+
+def _floats(values, name: str, lo: int, hi: int) -> tuple[float, ...]:
+    """A JSON list of ``lo`` to ``hi`` finite numbers, as floats."""
+    want = f"a list of {lo} numbers" if lo == hi else f"a list of {lo} to {hi} numbers"
+    if not isinstance(values, list):
+        raise _FieldError(name, f"must be {want}, got {_json_type(values)}")
+    if not lo <= len(values) <= hi:
+        raise _FieldError(name, f"must be {want}, got {len(values)}")
+    for i, v in enumerate(values):
+        if not _is_number(v):
+            raise _FieldError(name, f"must be {want}, but item {i} is {_json_type(v)}")
+    return tuple(_number(v, f"{name}[{i}]") for i, v in enumerate(values))
 
 
 @dataclass(frozen=True)
@@ -439,45 +485,58 @@ class LengthMap:
         if not isinstance(d, dict):
             raise _FieldError(prefix.rstrip(".") or "<root>", f"must be an object, got {d!r}")
 
+        unknown = sorted(set(d) - _MAP_FIELDS - (_HEADER_FIELDS if not prefix else set()))
+        if unknown:
+            raise _FieldError(prefix + unknown[0], f"unknown field {unknown[0]!r}")
+
         def get(name):
             if name not in d:
                 raise _FieldError(prefix + name, "missing field")
             return d[name]
 
-        def number(name, optional=False):
-            if optional and d.get(name) is None:
+        def optional(name):
+            v = d.get(name)
+            if v is None:
                 return float("nan")
-            v = get(name)
-            return _floats([v], prefix + name)[0]
+            if not _is_number(v):
+                raise _FieldError(prefix + name, f"must be a number or null, got {_json_type(v)}")
+            return _number(v, prefix + name)
 
         def n_points():
-            v = d.get("n_points") or 0
+            v = d.get("n_points")
+            v = 0 if v is None else v
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise _FieldError(prefix + "n_points", f"expected a count >= 0, got {v!r}")
             return v
 
         units = d.get("units", _UNITS)  # files without the field are in the kit's units
+        if not isinstance(units, dict):
+            raise _FieldError(prefix + "units", f"must be an object, got {_json_type(units)}")
         for key, unit in _UNITS.items():
-            if not isinstance(units, dict) or units.get(key) != unit:
-                got = units.get(key) if isinstance(units, dict) else units
+            if units.get(key) != unit:
                 raise _FieldError(
-                    f"{prefix}units.{key}", f"{got!r} not supported, expected {unit!r}"
+                    f"{prefix}units.{key}", f"{units.get(key)!r} not supported, expected {unit!r}"
                 )
-        coef = _floats(get("coef"), prefix + "coef")
+        coef = _floats(get("coef"), prefix + "coef", 2, MAX_DEGREE + 1)
         stderr = d.get("coef_stderr")
-        r_range = _floats(get("r_range"), prefix + "r_range")
-        if len(r_range) != 2:
-            raise _FieldError(prefix + "r_range", f"needs 2 numbers, got {len(r_range)}")
+        normalization = get("normalization")
+        if normalization not in NORMALIZATIONS:  # a list or an object is not hashable
+            raise _FieldError(
+                prefix + "normalization",
+                f"normalization must be one of {NORMALIZATIONS}, got {normalization!r}",
+            )
         fields = {
             "coef": coef,
-            "r_center": number("r_center"),
-            "r_scale": number("r_scale"),
-            "r_range": r_range,
-            "normalization": get("normalization"),
-            "r2": number("r2", optional=True),
-            "rmse": number("rmse", optional=True),
+            "r_center": _number(get("r_center"), prefix + "r_center"),
+            "r_scale": _number(get("r_scale"), prefix + "r_scale"),
+            "r_range": _floats(get("r_range"), prefix + "r_range", 2, 2),
+            "normalization": normalization,
+            "r2": optional("r2"),
+            "rmse": optional("rmse"),
             "n_points": n_points(),
-            "coef_stderr": None if stderr is None else _floats(stderr, prefix + "coef_stderr"),
+            "coef_stderr": None
+            if stderr is None
+            else _floats(stderr, prefix + "coef_stderr", len(coef), len(coef)),
         }
         try:
             m = cls(**fields)
@@ -526,22 +585,33 @@ def _write(path, kind: str, body: dict) -> Path:
 def _read(path, kind: str) -> dict:
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
+            size = os.fstat(f.fileno()).st_size
     except FileNotFoundError:
         raise CalibrationFileError(path, "no such file") from None
+    except IsADirectoryError:
+        raise CalibrationFileError(path, "is a folder, not a file") from None
+    except OSError as e:
+        raise CalibrationFileError(path, f"cannot read it ({e.strerror or e})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise CalibrationFileError(
+            path,
+            f"{max(size, len(raw)) / 1e6:.1f} MB is not a calibration (at most "
+            f"{MAX_FILE_BYTES / 1e6:g} MB; three cubic maps take about 2 kB)",
+        )
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise CalibrationFileError(
             path, f"not a text (JSON) file: byte {e.start} is not UTF-8"
         ) from None
     try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise CalibrationFileError(
-            path,
-            f"not valid JSON (truncated or corrupt?) at line {e.lineno}, column {e.colno}: {e.msg}",
-        ) from None
+        doc = _json.loads(text)
+    except _json.JSONTextError as e:
+        raise CalibrationFileError(path, str(e)) from None
     if not isinstance(doc, dict):
-        raise CalibrationFileError(path, f"expected a JSON object, got {type(doc).__name__}")
+        raise CalibrationFileError(path, f"expected a JSON object, got {_json_type(doc)}")
     for name in ("format", "version"):
         if name not in doc:
             raise CalibrationFileError(path, "missing field", name)
@@ -549,10 +619,11 @@ def _read(path, kind: str) -> dict:
         raise CalibrationFileError(
             path, f"is a {doc['format']!r} file, expected {kind!r}", "format"
         )
-    if doc["version"] != FORMAT_VERSION:
+    version = doc["version"]
+    if isinstance(version, bool) or not isinstance(version, int) or version != FORMAT_VERSION:
         raise CalibrationFileError(
             path,
-            f"version {doc['version']!r} is not supported (this kit reads {FORMAT_VERSION})",
+            f"version {json.dumps(version)} is not supported (this kit reads {FORMAT_VERSION})",
             "version",
         )
     return doc
@@ -854,6 +925,9 @@ class TendonMaps:
         d = _read(path, "origami_lab.TendonMaps")
         if "maps" not in d:
             raise CalibrationFileError(path, "missing field", "maps")
+        unknown = sorted(set(d) - _HEADER_FIELDS - {"maps"})
+        if unknown:
+            raise CalibrationFileError(path, f"unknown field {unknown[0]!r}", unknown[0])
         if not isinstance(d["maps"], list) or len(d["maps"]) != 3:
             raise CalibrationFileError(path, "needs a list of 3 maps", "maps")
         try:

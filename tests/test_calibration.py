@@ -454,6 +454,22 @@ def test_repeatability_plots_every_cycle_and_the_mean():
         ("n_points", "many", "n_points.*expected a count"),
         ("normalization", 5, "normalization must be one of"),
         ("normalization", "zscore", "normalization must be one of"),
+        # values of the wrong JSON type are refused, not coerced (issue 11, item 7)
+        ("coef", "12", r"'coef'.*a list of 2 to 21 numbers, got a string"),
+        ("r_range", "19", r"'r_range'.*a list of 2 numbers, got a string"),
+        ("coef", {"0.1": 1, "0.2": 2}, r"'coef'.*a list of 2 to 21 numbers, got an object"),
+        ("r_range", [9.5, True], r"'r_range'.*2 numbers, but item 1 is true"),
+        ("coef", [0.1] * 22, r"'coef'.*a list of 2 to 21 numbers, got 22"),
+        ("coef_stderr", "12", r"'coef_stderr'.*got a string"),
+        ("r_center", "10", r"'r_center'.*a number, got a string"),
+        ("r_center", True, r"'r_center'.*a number, got true"),
+        ("r2", [0.9], r"'r2'.*a number or null, got a list"),
+        ("n_points", 3.0, r"'n_points'.*expected a count"),
+        ("units", "SI", r"'units'.*an object"),
+        ("coeff", [0.1, 0.2], r"unknown field 'coeff'"),
+        ("version", True, r"'version'.*version true is not supported"),
+        ("version", 1.0, r"'version'.*version 1.0 is not supported"),
+        ("format", ["origami_lab.LengthMap"], r"'format'"),
     ],
 )
 def test_bad_field_values_name_the_file(tmp_path, field, value, message):
@@ -511,3 +527,72 @@ def _nan_at(a, row, k):
     a = a.copy()
     a[row, k] = np.nan
     return a
+
+
+# --- hostile files (issue 11, items 6 and 7) --------------------------------------------
+
+_DEEP = "[" * 100_000 + "]" * 100_000
+
+
+def _with_raw(tmp_path, field: str, raw: str) -> tuple[Path, Path]:
+    """The saved paper map, alone and as the second of three maps, with ``field``'s value
+    replaced by the raw JSON text ``raw``."""
+    path, doc = _saved_map(tmp_path)
+    doc[field] = "@@"
+    path.write_text(json.dumps(doc, indent=2).replace('"@@"', raw))
+    maps = tmp_path / "maps.json"
+    good = cal.paper_length_map().to_dict()
+    del doc["format"], doc["version"]
+    three = {"format": "origami_lab.TendonMaps", "version": 1, "maps": [good, doc, good]}
+    maps.write_text(json.dumps(three, indent=2).replace('"@@"', raw))
+    return path, maps
+
+
+@pytest.mark.parametrize(
+    ("field", "raw", "message"),
+    [
+        ("coef", _DEEP, r"nested deeper than \d+ levels"),
+        ("r_center", "1" + "0" * 400, r"line \d+: an integer of 401 digits"),
+        ("n_points", "7" * 5000, r"line \d+: an integer of 5000 digits"),
+        ("r_scale", "1e400", r"r_scale.*finite"),
+    ],
+)
+def test_hostile_json_gives_a_clear_error_naming_the_file(tmp_path, field, raw, message):
+    path, maps = _with_raw(tmp_path, field, raw)
+    with pytest.raises(CalibrationFileError, match=rf"tendon2\.json.*{message}"):
+        LengthMap.load(path)
+    with pytest.raises(CalibrationFileError, match=rf"maps\.json.*{message}"):
+        TendonMaps.load(maps)
+
+
+def test_a_folder_given_as_a_calibration_file_is_named(tmp_path):
+    with pytest.raises(CalibrationFileError, match=rf"{tmp_path.name}.*is a folder, not a file"):
+        LengthMap.load(tmp_path)
+    with pytest.raises(CalibrationFileError, match="is a folder"):
+        TendonMaps.load(tmp_path)
+
+
+def test_a_huge_calibration_file_is_refused_before_it_is_parsed(tmp_path):
+    # 25 M coefficients took 147 s and 1.7 GB to load; the size is checked first.
+    path = tmp_path / "huge.json"
+    with open(path, "w") as f:
+        f.write('{"format": "origami_lab.LengthMap", "version": 1, "coef": [')
+        f.write("0.1, " * 300_000 + "0.1]}")
+    with pytest.raises(CalibrationFileError, match=r"huge\.json.*1\.5 MB.*at most 1 MB"):
+        LengthMap.load(path)
+
+
+def test_fit_degree_is_bounded_as_the_files_are():
+    r = np.linspace(9.5, 10.5, 50)
+    with pytest.raises(ValueError, match=r"degree must be an integer in \[1, 20\], got 21"):
+        cal.fit_length_map(r, 0.1 - 0.01 * (r - 9.5), degree=21)
+
+
+def test_tendon_maps_refuse_an_unknown_root_field(tmp_path):
+    path = tmp_path / "maps.json"
+    TendonMaps([cal.paper_length_map()] * 3).save(path)
+    doc = json.loads(path.read_text())
+    doc["mapz"] = []
+    path.write_text(json.dumps(doc))
+    with pytest.raises(CalibrationFileError, match=r"maps\.json.*unknown field 'mapz'"):
+        TendonMaps.load(path)
