@@ -199,3 +199,108 @@ def test_recording_survives_kill_9(tmp_path):
     assert np.all(np.diff(rec.samples["seq"].astype(int)) % 65536 == 1)
     assert rec.stats["seq_gaps"] == 0
     assert rec.stats["crc_errors"] + rec.stats["cobs_errors"] <= 1  # only a torn last frame
+
+
+# --- hostile and large files (issue 11, items 6 and 8) ----------------------------------
+
+
+def _synthetic(path, n_frames: int, hello: dict, body: bytes | None = None) -> bytes:
+    """A recording of ``n_frames`` SAMPLE frames (1000 distinct ones, repeated)."""
+    frames = b"".join(
+        wire.encode_sample(k, 20_000 * k, (500, 510, 520), (0, 0, 0), 0) for k in range(1000)
+    )
+    header = {"format": recording.FORMAT, "version": recording.VERSION, "hello": hello}
+    if body is None:
+        body = b"\x00" + frames * (n_frames // 1000)
+    path.write_bytes(json.dumps(header).encode() + b"\n" + body)
+    return body
+
+
+@pytest.fixture(scope="module")
+def hello():
+    with rig.open_rig("mock://?seed=4&speed=max") as r:
+        return r.hello
+
+
+@pytest.mark.parametrize(
+    ("raw", "message"),
+    [
+        ("[" * 100_000 + "]" * 100_000, r"nested deeper than \d+ levels"),
+        ("1" + "0" * 400, r"line 1: an integer of 401 digits"),
+        ("7" * 5000, r"line 1: an integer of 5000 digits"),
+    ],
+)
+def test_a_hostile_header_names_the_file(tmp_path, hello, raw, message, capsys):
+    from origami_lab.cli import main
+
+    path = tmp_path / "deep.rec"
+    header = {"format": recording.FORMAT, "version": recording.VERSION, "hello": hello}
+    header["calibration"] = "@@"
+    text = json.dumps(header).replace('"@@"', raw)
+    path.write_bytes(text.encode() + b"\n\x00")
+    with pytest.raises(recording.RecordingError, match=rf"deep\.rec: .*{message}"):
+        recording.read_recording(path)
+    with pytest.raises(rig.RigError, match=rf"deep\.rec: .*{message}"):
+        rig.open_rig(f"replay://{path}")
+    assert main(["monitor", f"replay://{path}"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "deep.rec" in err
+
+
+def test_a_folder_given_as_a_recording_is_named(tmp_path):
+    with pytest.raises(recording.RecordingError, match=rf"{tmp_path.name}: .*is a folder"):
+        recording.read_recording(tmp_path)
+    with pytest.raises(rig.RigError, match="is a folder"):
+        rig.open_rig(f"replay://{tmp_path}")
+
+
+def test_a_header_version_of_true_is_not_version_1(tmp_path, hello):
+    path = tmp_path / "take.rec"
+    _synthetic(path, 1000, hello)
+    header, body = recording.read_header(path)
+    header["version"] = True
+    path.write_bytes(json.dumps(header).encode() + b"\n" + body)
+    with pytest.raises(recording.RecordingError, match=r"take\.rec: .*version true"):
+        recording.read_recording(path)
+
+
+def test_garbage_after_a_valid_header_is_an_error_not_an_empty_recording(tmp_path, hello):
+    path = tmp_path / "garbage.rec"
+    rng = np.random.default_rng(0)
+    _synthetic(path, 0, hello, body=rng.integers(0, 256, 100_000, dtype=np.uint8).tobytes())
+    with pytest.raises(recording.RecordingError, match=r"garbage\.rec: .*no frame.*100000 bytes"):
+        recording.read_recording(path)
+
+
+def test_a_recording_cut_inside_its_first_frame_is_empty_not_an_error(tmp_path, hello):
+    # the promise of the module: an interrupted recording keeps what it flushed
+    path = tmp_path / "cut.rec"
+    full = _synthetic(path, 1000, hello)
+    _synthetic(path, 0, hello, body=full[:20])
+    rec = recording.read_recording(path)
+    assert len(rec.samples) == 0 and rec.stats["frames"] == 0
+
+
+def test_reading_a_recording_streams_its_bytes(tmp_path, hello):
+    import tracemalloc
+
+    path = tmp_path / "long.rec"
+    _synthetic(path, 320_000, hello)  # 8 MB: 12x its size before, about 2x now
+    size = path.stat().st_size
+    tracemalloc.start()
+    try:
+        rec = recording.read_recording(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert len(rec.samples) == 320_000
+    assert peak < 3 * size, f"peak {peak / size:.1f}x the file's {size / 1e6:.1f} MB"
+
+
+def test_replay_refuses_a_recording_beyond_its_bound(tmp_path, hello, monkeypatch):
+    path = tmp_path / "long.rec"
+    _synthetic(path, 20_000, hello)
+    monkeypatch.setattr(recording, "MAX_REPLAY_BYTES", 100_000)
+    with pytest.raises(rig.RigError, match=r"long\.rec: .*0\.5 MB.*at most 0\.1 MB.*read_rec"):
+        rig.open_rig(f"replay://{path}")
+    assert len(recording.read_recording(path).samples) == 20_000  # read_recording streams

@@ -15,6 +15,13 @@ not yet flushed (``fsync=True`` also survives a power cut).
 
 Read a recording with :func:`read_recording`, or play it through the driver with
 ``open_rig("replay://PATH")`` (:mod:`origami_lab.rig.protocol_replay`).
+
+Sizes: :func:`read_recording` streams the file in :data:`READ_CHUNK_BYTES` pieces, so it
+holds little more than the samples it returns (41 bytes each, from 25 on disk): about
+twice the file (1.7x measured on 100 MB). A replay keeps the whole file in memory to pace
+it (about 5x its size while it indexes the frames), so :func:`read_header` (which it
+uses) refuses files over :data:`MAX_REPLAY_BYTES`. The
+header line is at most :data:`MAX_HEADER_BYTES`.
 """
 
 from __future__ import annotations
@@ -30,12 +37,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from origami_lab import __version__
+from origami_lab import __version__, _json
 from origami_lab.rig import wire
 
 FORMAT = "origami_lab rig recording"
 VERSION = 1
 CHUNK_BYTES = 1 << 16
+#: Bytes read at a time by :func:`read_recording`.
+READ_CHUNK_BYTES = 1 << 18
+#: Largest header line read [bytes] (a HELLO, a calibration and a schedule take a few kB).
+MAX_HEADER_BYTES = 8 << 20
+#: Largest recording :func:`read_header` (and so ``replay://``) reads whole [bytes]: 64 MiB,
+#: 2.7 M samples, 15 h at 50 Hz.
+MAX_REPLAY_BYTES = 64 << 20
 
 
 class RecordingError(ValueError):
@@ -145,29 +159,66 @@ class Recorder:
         self.close()
 
 
-def read_header(path) -> tuple[dict, bytes]:
-    """The header and the raw wire bytes of the recording at ``path``."""
-    path = Path(path)
+def _open(path: Path):
+    """The recording's file, open for binary reading; errors name the file."""
     try:
-        raw = path.read_bytes()
+        return open(path, "rb")
+    except IsADirectoryError:
+        raise RecordingError(f"{path}: is a folder, not a recording") from None
     except OSError as e:
-        raise RecordingError(f"{path}: cannot read the recording ({e.strerror})") from e
-    line, sep, body = raw.partition(b"\n")
+        raise RecordingError(f"{path}: cannot read the recording ({e.strerror or e})") from e
+
+
+def _header(path: Path, f) -> dict:
+    """Read and check the header line from ``f``; leaves ``f`` at the first wire byte."""
+    not_ours = (
+        f"{path}: not an origami_lab recording (line 1 should be its JSON header "
+        f'with "format": "{FORMAT}")'
+    )
+    line = f.readline(MAX_HEADER_BYTES + 1)
+    if not line.endswith(b"\n"):
+        if len(line) > MAX_HEADER_BYTES:
+            raise RecordingError(f"{not_ours}; line 1 is over {MAX_HEADER_BYTES} bytes")
+        raise RecordingError(not_ours)
     try:
-        header = json.loads(line.decode("ascii")) if sep else None
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        header = None
+        header = _json.loads(line.decode("ascii"))
+    except UnicodeDecodeError:
+        raise RecordingError(not_ours) from None
+    except _json.JSONTextError as e:
+        if not line.startswith(b'{"format": "' + FORMAT.encode()):
+            raise RecordingError(not_ours) from None
+        raise RecordingError(f"{path}: the header (line 1) is damaged: {e}") from None
     if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise RecordingError(not_ours)
+    version = header.get("version")
+    if isinstance(version, bool) or version != VERSION:
         raise RecordingError(
-            f"{path}: not an origami_lab recording (line 1 should be its JSON header "
-            f'with "format": "{FORMAT}")'
-        )
-    if header.get("version") != VERSION:
-        raise RecordingError(
-            f"{path}: recording format version {header.get('version')!r}, expected {VERSION}"
+            f"{path}: recording format version {json.dumps(version)}, expected {VERSION}"
         )
     if not isinstance(header.get("hello"), dict):
         raise RecordingError(f"{path}: the header has no 'hello' record of the rig")
+    return header
+
+
+def read_header(path) -> tuple[dict, bytes]:
+    """The header and the raw wire bytes of the recording at ``path``.
+
+    The whole file is read: files over :data:`MAX_REPLAY_BYTES` are refused (read those
+    with :func:`read_recording`, which streams).
+    """
+    path = Path(path)
+    with _open(path) as f:
+        size = os.fstat(f.fileno()).st_size
+        if size > MAX_REPLAY_BYTES:
+            raise RecordingError(
+                f"{path}: {size / 1e6:.1f} MB is too long to replay (at most "
+                f"{MAX_REPLAY_BYTES / 1e6:.1f} MB); read it with read_recording, which streams"
+            )
+        header = _header(path, f)
+        try:
+            body = f.read()
+        except OSError as e:
+            raise RecordingError(f"{path}: cannot read the recording ({e.strerror or e})") from e
     return header, body
 
 
@@ -183,10 +234,38 @@ class Recording(NamedTuple):
 
 
 def read_recording(path) -> Recording:
-    """Read the recording at ``path`` (a crashed writer's file too)."""
-    from origami_lab.rig.driver import TimeUnwrapper, samples_from_wire
+    """Read the recording at ``path`` (a crashed writer's file too), streaming its bytes.
 
-    header, body = read_header(path)
-    dec = wire.Decoder()
-    out = dec.feed(body + b"\x00")  # a torn last frame is then reported, not kept
-    return Recording(header, samples_from_wire(out.samples, TimeUnwrapper()), dict(dec.stats))
+    Raises :class:`RecordingError` naming the file if it is not a recording, its header is
+    damaged, or not one frame decodes from more than a frame's worth of bytes after the
+    header (garbage, not a writer interrupted in its first frame).
+    """
+    from origami_lab.rig.driver import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
+
+    path = Path(path)
+    with _open(path) as f:
+        header = _header(path, f)
+        left = os.fstat(f.fileno()).st_size - f.tell()
+        rows = np.empty(left // (wire.frame_size("SAMPLE")) + 1, dtype=SAMPLE_DTYPE)
+        n, dec, unwrap = 0, wire.Decoder(), TimeUnwrapper()
+        while True:
+            try:
+                chunk = f.read(READ_CHUNK_BYTES)
+            except OSError as e:
+                raise RecordingError(f"{path}: cannot read the recording ({e.strerror})") from e
+            # the final delimiter reports a torn last frame instead of keeping it
+            got = dec.feed(chunk if chunk else b"\x00").samples
+            if len(got):
+                if n + len(got) > len(rows):  # the file grew while read: a live recording
+                    rows = np.concatenate([rows, np.empty(len(got) + n, SAMPLE_DTYPE)])
+                rows[n : n + len(got)] = samples_from_wire(got, unwrap)
+                n += len(got)
+            if not chunk:
+                break
+    stats = dict(dec.stats)
+    if stats["frames"] == 0 and stats["bytes"] > wire.MAX_FRAME + 2:
+        raise RecordingError(
+            f"{path}: no frame decodes in the {stats['bytes'] - 1} bytes after the header: "
+            "the file is damaged, or not a recording's wire bytes"
+        )
+    return Recording(header, rows[:n].copy() if n < len(rows) // 2 else rows[:n], stats)
