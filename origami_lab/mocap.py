@@ -7,7 +7,9 @@ the three steps a comparison needs:
 
 1. **Files.** :func:`read_motive_csv` / :func:`write_motive_csv` for OptiTrack Motive CSV
    exports (format 1.23 and later), :func:`read_tracker` for Tracker (Open Source Physics)
-   data exports. Every length comes out in metres.
+   data exports. Motive lengths come out in metres (converted from the file's Length
+   Units); a Tracker export does not say its units, so :func:`read_tracker` returns
+   Tracker's own units, as set in Tracker (usually m and s): convert them yourself.
 2. **Time.** :func:`align_time`: the two recordings start at different moments; the delay
    is the peak of their normalized cross-correlation, refined below one sample by a
    parabola through the peak and its two neighbours.

@@ -620,3 +620,11 @@ def test_a_base_rigid_body_puts_the_take_in_the_rig_frame_without_fitting():
     assert hidden.errors.rmse < 1e-6  # Kabsch turns the take to match
     with pytest.raises(ValueError, match="never seen"):
         mocap.frame_from_body(mocap.RigidBody(np.full((3, 3), np.nan), np.full((3, 4), np.nan)))
+
+
+def test_the_module_says_which_reader_gives_metres():
+    # it said "every length comes out in metres", but read_tracker keeps Tracker's units
+    doc = " ".join(mocap.__doc__.split())
+    assert "Every length comes out in metres" not in doc
+    assert "read_tracker` returns Tracker's own units" in doc
+    assert "units set in Tracker" in " ".join(mocap.read_tracker.__doc__.split())
