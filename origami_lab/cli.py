@@ -12,19 +12,24 @@ import sys
 from origami_lab import __version__
 
 
-def _number(kind, lo, hi=None, *, low_open=False):
-    """An argparse ``type``: ``kind`` (int or float) in [lo, hi], or (lo, hi] if low_open."""
+def _folder(text: str) -> str:
+    """An argparse ``type`` for ``--out``: a folder's name; blank would mean the current one."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must name a folder, got {text!r}")
+    return text
+
+
+def _number(kind, lo, hi=None):
+    """An argparse ``type``: ``kind`` (int or float) in [lo, hi]."""
 
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        too_low = value <= lo if low_open else value < lo
-        if value != value or too_low or (hi is not None and value > hi):  # NaN fails too
-            lo_txt = f"> {lo}" if low_open else f">= {lo}"
+        if not value >= lo or (hi is not None and value > hi):  # NaN fails too
             hi_txt = f" and <= {hi}" if hi is not None else ""
-            raise argparse.ArgumentTypeError(f"must be {lo_txt}{hi_txt}, got {text}")
+            raise argparse.ArgumentTypeError(f"must be >= {lo}{hi_txt}, got {text}")
         return value
 
     return parse
@@ -132,12 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demo", help="the paper's Fig. 5B on the mock rig: calibrate, run, compare, report"
     )
-    p.add_argument("--out", default="origami_lab_demo", help="report folder (default %(default)s)")
+    p.add_argument("--out", type=_folder, default="origami_lab_demo",
+                   help="report folder (default %(default)s)")  # fmt: skip
     p.add_argument(
         "--seed", type=_number(int, 0), default=1, help="seed of the mock rig (default 1)"
     )
-    p.add_argument("--cycles", type=_number(float, 0, 50, low_open=True), default=2.0,
-                   help="16 s cycles to run, up to 50 (default 2)")  # fmt: skip
+    # demo.MIN_CYCLES and MAX_CYCLES, written out: importing the demo here is slow
+    p.add_argument("--cycles", type=_number(float, 0.25, 50), default=2.0,
+                   help="16 s cycles to run, 0.25 to 50 (default 2)")  # fmt: skip
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("monitor", help="handshake with a rig and print its samples once a second")
@@ -153,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("pattern", help="write the Yoshimura crease pattern (SVG + DXF)")
-    p.add_argument("--out", required=True, help="directory to write the files into")
+    p.add_argument("--out", type=_folder, required=True, help="folder to write the files into")
     p.add_argument("--units", type=_number(int, 1), default=5, help="axial units (default 5)")
     p.add_argument(
         "--sides",

@@ -29,6 +29,12 @@ from origami_lab.reconstruction import Estimator, reconstruct
 from origami_lab.rig.plant import MocapTracker
 
 RATE_HZ = 50
+#: Fewest protocol periods the demo runs: a quarter cycle, 4 s. Shorter runs leave the
+#: zero-phase filter too few samples and the clock alignment too little motion (at 0.05
+#: cycles it found a 0.67 s lag for the true 0.35 s).
+MIN_CYCLES = 0.25
+#: Most periods the demo runs (50 cycles, 13 min of simulated time).
+MAX_CYCLES = 50.0
 
 
 class ProgressBar:
@@ -189,6 +195,12 @@ def run_demo(
     stream : file, optional
         Where the progress bar and summary go (default stderr / stdout).
     """
+    if not str(out).strip():
+        raise ValueError(f"out must name the report folder, got {str(out)!r}")
+    if isinstance(cycles, bool) or not MIN_CYCLES <= cycles <= MAX_CYCLES:  # NaN fails
+        raise ValueError(
+            f"cycles must be in [{MIN_CYCLES}, {MAX_CYCLES:g}] (16 s each), got {cycles!r}"
+        )
     url = url or f"mock://?seed={seed}&speed=max"
     if not url.startswith("mock://"):
         raise ValueError(f"the demo runs on the mock (its trackers are simulated), got {url!r}")

@@ -1,3 +1,4 @@
+import argparse
 import re
 import subprocess
 import sys
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 from origami_lab import __version__, bridge, thread
-from origami_lab.cli import main
+from origami_lab.cli import build_parser, main
 
 
 def test_info_prints_version(capsys):
@@ -99,8 +100,12 @@ def test_monitor_without_a_url_lists_ports(capsys, monkeypatch):
         (["monitor", "mock://?speed=max", "--baud", "0"], "--baud: must be >= 300"),
         (["monitor", "mock://?speed=max", "--seconds", "nan"], "--seconds: must be >= 1"),
         (["monitor", "mock://?speed=max", "--rate", "100000"], r"rate_hz .* \[1, 400\] Hz"),
-        (["demo", "--cycles", "0"], "--cycles: must be > 0 and <= 50"),
-        (["demo", "--cycles", "1e9"], "--cycles: must be > 0 and <= 50"),
+        (["demo", "--cycles", "0"], "--cycles: must be >= 0.25 and <= 50"),
+        (["demo", "--cycles", "1e9"], "--cycles: must be >= 0.25 and <= 50"),
+        (["demo", "--cycles", "1e-300"], "--cycles: must be >= 0.25 and <= 50"),  # was padlen
+        (["demo", "--out", ""], "--out: must name a folder, got ''"),  # was the current one
+        (["demo", "--out", "  "], "--out: must name a folder"),
+        (["pattern", "--out", ""], "--out: must name a folder"),
         (["demo", "--seed", "-1"], "--seed: must be >= 0"),
         (["pattern", "--out", "{file}"], "is a file: --out needs a folder"),
         (["demo", "--out", "{file}"], "is a file: --out needs a folder"),
@@ -117,3 +122,28 @@ def test_bad_arguments_get_one_clear_line_not_a_traceback(argv, message, tmp_pat
     err = capsys.readouterr().err
     assert re.search(message, err), err
     assert "Traceback" not in err
+
+
+def test_the_demo_bounds_are_the_commands():
+    from origami_lab import demo
+
+    parser = build_parser()
+    cycles = next(a for a in parser._subparsers._group_actions[0].choices["demo"]._actions
+                  if a.dest == "cycles")  # fmt: skip
+    assert cycles.type(str(demo.MIN_CYCLES)) == demo.MIN_CYCLES
+    assert cycles.type(str(demo.MAX_CYCLES)) == demo.MAX_CYCLES
+    for bad in (demo.MIN_CYCLES * 0.99, demo.MAX_CYCLES * 1.01):
+        with pytest.raises(argparse.ArgumentTypeError):
+            cycles.type(str(bad))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"cycles": 1e-300}, r"cycles must be in \[0.25, 50\]"), ({"out": ""}, "out must name")],
+)
+def test_run_demo_refuses_what_the_command_refuses(tmp_path, kwargs, message):
+    from origami_lab.demo import run_demo
+
+    with pytest.raises(ValueError, match=message):
+        run_demo(**{"out": tmp_path, **kwargs})
+    assert not list(tmp_path.iterdir())
