@@ -55,6 +55,7 @@ from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from origami_lab.thread import PAPER_OHM_PER_M
 
@@ -626,6 +627,7 @@ def design_search(
     top: int = 10,
     amp_supply: float = 5.0,
     amp_cm_range: tuple[float, float] | None = None,
+    progress: bool = True,
 ) -> list[Design]:
     """Bridges (standard resistors) and amplifier gains that resolve the tendon best.
 
@@ -677,6 +679,9 @@ def design_search(
         it. Default the AD623's on a single supply, −0.15 V … ``amp_supply`` − 1.5 V
         (Analog Devices AD623 datasheet); a bridge excited at 5 V has its nodes near 5 V
         and is refused, one at 3.3 V fits.
+    progress : bool
+        Show a :mod:`tqdm` bar over the gains (a widget in a notebook) when the search
+        takes over 2 s, as a long list of gains and a wide ``r_bounds`` in E96 do.
 
     Returns
     -------
@@ -699,7 +704,9 @@ def design_search(
     sens = v_in * r4 / (r_hi + r4) ** 2  # the smallest over the range
 
     rows = []
-    for g in gains:
+    bar = tqdm(gains, desc="design search", unit="gain", delay=2.0, leave=False,
+               disable=not progress)  # fmt: skip
+    for g in bar:
         if g is not None:
             _positive("amplifier gain", g, "V/V")
             if adc.bipolar:  # a differential ADC has its own PGA: no external amplifier

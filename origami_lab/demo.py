@@ -16,12 +16,12 @@ through the rig's bytes and the files; the truth is read only to score it.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from origami_lab import bridge, experiments, mocap, rig, schedules
 from origami_lab.geometry import ManipulatorGeometry
@@ -37,36 +37,22 @@ MIN_CYCLES = 0.25
 MAX_CYCLES = 50.0
 
 
-class ProgressBar:
-    """A one-line text progress bar per stage on a stream (stderr by default).
+def progress_stage(label: str, stream=None):
+    """A :mod:`tqdm` bar for one stage (a widget in a notebook, text on a terminal or in a
+    log); returns the callback that takes the fraction done, 0 … 1, and closes the bar
+    at 1. ``stream`` is where text bars go (default stderr)."""
+    bar = tqdm(total=100, desc=label, unit="%", file=stream, leave=True,
+               bar_format="{desc:<24} {percentage:3.0f}%|{bar}| {elapsed}")  # fmt: skip
 
-    On a terminal the bar redraws in place whenever the percentage changes; in a log
-    (not a TTY) each stage prints one line when it is done.
-    """
+    def update(fraction: float) -> None:
+        done = int(100 * min(max(fraction, 0.0), 1.0))
+        if bar.disable or done <= bar.n:
+            return
+        bar.update(done - bar.n)
+        if done == 100:
+            bar.close()
 
-    def __init__(self, stream=None, width: int = 30):
-        self.stream = sys.stderr if stream is None else stream
-        self.width = width
-        self.live = bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def stage(self, label: str):
-        """A callback for one stage: call it with the fraction done, 0 … 1."""
-        last = [-1]
-
-        def update(fraction: float) -> None:
-            percent = int(100 * min(max(fraction, 0.0), 1.0))
-            if percent == last[0] or (not self.live and percent < 100):
-                return
-            last[0] = percent
-            n = self.width * percent // 100
-            end = "\n" if percent == 100 else ""
-            lead = "\r" if self.live else ""
-            bar = "#" * n + "-" * (self.width - n)
-            self.stream.write(f"{lead}{label:<24} [{bar}] {percent:3d}%{end}")
-            self.stream.flush()
-
-        update(0.0)
-        return update
+    return update
 
 
 @dataclass(frozen=True)
@@ -89,11 +75,12 @@ def _rms(x, axis=None) -> float:
     return float(np.sqrt(np.nanmean(np.square(x), axis=axis)))
 
 
-def calibrate(r, out: Path, chain, progress: ProgressBar, seed: int):
+def calibrate(r, out: Path, chain, seed: int, stream=None):
     """Sweep each tendon with the video tracker watching; fit and save the maps."""
     maps, sweeps, refs = experiments.calibrate_on_mock(
-        r, chain, folder=out, seed=seed, progress=lambda i: progress.stage(f"calibrate tendon {i}")
-    )
+        r, chain, folder=out, seed=seed,
+        progress=lambda i: progress_stage(f"calibrate tendon {i}", stream),
+    )  # fmt: skip
     maps.save(out / "calibration.json")
     return maps, sweeps, refs
 
@@ -193,7 +180,7 @@ def run_demo(
     cycles : float
         Periods of the cyclic protocol (16 s each).
     stream : file, optional
-        Where the progress bar and summary go (default stderr / stdout).
+        Where the text progress bars go (default stderr; a notebook shows widgets).
     """
     if not str(out).strip():
         raise ValueError(f"out must name the report folder, got {str(out)!r}")
@@ -206,15 +193,15 @@ def run_demo(
         raise ValueError(f"the demo runs on the mock (its trackers are simulated), got {url!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    progress = ProgressBar(stream)
     wall0 = time.perf_counter()
     geometry = ManipulatorGeometry()
     chain = bridge.paper_chain()
     with rig.open_rig(url) as r:
-        maps, sweeps, refs = calibrate(r, out, chain, progress, seed)
+        maps, sweeps, refs = calibrate(r, out, chain, seed, stream)
         estimator = Estimator(chain, maps, geometry, fs_hz=RATE_HZ)
         schedule = schedules.cyclic(cycles=cycles, geometry=geometry)
-        run = experiments.follow(r, schedule, estimator, progress=progress.stage("cyclic protocol"))
+        step = progress_stage("cyclic protocol", stream)
+        run = experiments.follow(r, schedule, estimator, progress=step)
         # The analysis, as the paper's, is offline: the recorded samples again, through a
         # zero-phase filter (the live estimate lags by the causal filter's delay).
         offline = reconstruct(run.samples, estimator, zero_phase=True)
@@ -225,7 +212,7 @@ def run_demo(
     take_path = out / "mocap_take.csv"
     mocap.write_motive_csv(take_path, take)
 
-    report = progress.stage("compare and report")
+    report = progress_stage("compare and report", stream)
     cmp = mocap.compare_with_take(
         run.trajectory.t, run.trajectory.tip, mocap.read_motive_csv(take_path)
     )

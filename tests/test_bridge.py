@@ -461,3 +461,22 @@ def test_design_search_impossible_budget_gives_nothing():
 def test_bad_input_raises_clear_value_error(make, match):
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def test_design_search_shows_its_progress_over_the_gains(monkeypatch):
+    seen = []
+
+    def bar(items, **kw):  # stands in for tqdm.auto.tqdm
+        seen.append(kw)
+        for item in items:
+            seen.append(item)
+            yield item
+
+    monkeypatch.setattr(bridge, "tqdm", bar)
+    gains = (None, 1, 10)
+    quiet = bridge.design_search(gains=gains, progress=False)
+    assert seen[1:] == list(gains) and seen[0]["disable"] is True
+    seen.clear()
+    assert bridge.design_search(gains=gains) == quiet
+    assert seen[1:] == list(gains) and seen[0]["disable"] is False
+    assert seen[0]["delay"] > 0  # a search of a few milliseconds draws nothing

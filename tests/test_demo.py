@@ -4,20 +4,27 @@ from __future__ import annotations
 
 import io
 import json
+import re
 
 import pytest
 
 from origami_lab import mocap
 from origami_lab.calibration import TendonMaps
 from origami_lab.cli import main
-from origami_lab.demo import ProgressBar, run_demo
+from origami_lab.demo import progress_stage, run_demo
 from origami_lab.rig.plant import MocapParams
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo_and_log(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    return run_demo(out, seed=3, cycles=1, stream=io.StringIO())
+    log = io.StringIO()
+    return run_demo(out, seed=3, cycles=1, stream=log), log.getvalue()
+
+
+@pytest.fixture(scope="module")
+def demo(demo_and_log):
+    return demo_and_log[0]
 
 
 def test_the_report_folder_has_plots_calibration_take_and_metrics(demo):
@@ -57,10 +64,18 @@ def test_the_demo_refuses_a_real_rig(tmp_path):
         run_demo(tmp_path, url="/dev/ttyACM0")
 
 
-def test_progress_bar_in_a_log_prints_one_line_per_stage():
+def test_every_stage_shows_a_tqdm_bar(demo_and_log):
+    # tqdm.auto: a widget bar in a notebook, text (here) elsewhere; it was hand-written
+    log = demo_and_log[1]
+    for stage in ("calibrate tendon 1", "calibrate tendon 3", "cyclic protocol",
+                  "compare and report"):  # fmt: skip
+        assert re.search(rf"{stage} +100%\|[#█]+\| \d\d:\d\d", log), (stage, log[-500:])
+
+
+def test_a_stage_callback_drives_its_bar_to_the_end():
     log = io.StringIO()
-    bar = ProgressBar(log, width=10)
-    step = bar.stage("calibrate tendon 1")
-    for f in (0.1, 0.5, 1.0, 1.0):
+    step = progress_stage("calibrate tendon 1", log)
+    for f in (0.1, 0.5, 0.4, 1.0, 1.0):  # repeats and steps back are harmless
         step(f)
-    assert log.getvalue() == f"{'calibrate tendon 1':<24} [##########] 100%\n"
+    assert re.search(r"calibrate tendon 1 +100%\|[#█]{10,}\|", log.getvalue())
+    assert log.getvalue().endswith("\n")  # closed, so the next stage starts a new line

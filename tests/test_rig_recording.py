@@ -304,3 +304,26 @@ def test_replay_refuses_a_recording_beyond_its_bound(tmp_path, hello, monkeypatc
     with pytest.raises(rig.RigError, match=r"long\.rec: .*0\.5 MB.*at most 0\.1 MB.*read_rec"):
         rig.open_rig(f"replay://{path}")
     assert len(recording.read_recording(path).samples) == 20_000  # read_recording streams
+
+
+def test_reading_a_long_recording_shows_progress(tmp_path, hello, monkeypatch):
+    bars = []
+
+    class Bar:  # stands in for tqdm.auto.tqdm
+        def __init__(self, **kw):
+            self.kw, self.n = kw, 0
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(recording, "tqdm", Bar)
+    path = tmp_path / "long.rec"
+    _synthetic(path, 40_000, hello)
+    recording.read_recording(path)
+    (bar,) = bars
+    assert bar.n == bar.kw["total"] == len(recording.read_header(path)[1])
+    assert bar.closed and bar.kw["delay"] > 0 and not bar.kw["disable"]

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from origami_lab import __version__, _json
 from origami_lab.rig import wire
@@ -233,8 +234,11 @@ class Recording(NamedTuple):
     """The decoder's counters (a crash shows as at most one damaged frame at the end)."""
 
 
-def read_recording(path) -> Recording:
+def read_recording(path, *, progress: bool = True) -> Recording:
     """Read the recording at ``path`` (a crashed writer's file too), streaming its bytes.
+
+    With ``progress``, a :mod:`tqdm` bar (a widget in a notebook) shows once the reading
+    has taken 2 s (about 15 MB).
 
     Raises :class:`RecordingError` naming the file if it is not a recording, its header is
     damaged, or not one frame decodes from more than a frame's worth of bytes after the
@@ -248,6 +252,8 @@ def read_recording(path) -> Recording:
         left = os.fstat(f.fileno()).st_size - f.tell()
         rows = np.empty(left // (wire.frame_size("SAMPLE")) + 1, dtype=SAMPLE_DTYPE)
         n, dec, unwrap = 0, wire.Decoder(), TimeUnwrapper()
+        bar = tqdm(total=left, desc=f"reading {path.name}", unit="B", unit_scale=True,
+                   delay=2.0, leave=False, disable=not progress)  # fmt: skip
         while True:
             try:
                 chunk = f.read(READ_CHUNK_BYTES)
@@ -260,8 +266,10 @@ def read_recording(path) -> Recording:
                     rows = np.concatenate([rows, np.empty(len(got) + n, SAMPLE_DTYPE)])
                 rows[n : n + len(got)] = samples_from_wire(got, unwrap)
                 n += len(got)
+            bar.update(len(chunk))
             if not chunk:
                 break
+        bar.close()
     stats = dict(dec.stats)
     if stats["frames"] == 0 and stats["bytes"] > wire.MAX_FRAME + 2:
         raise RecordingError(
