@@ -6,7 +6,7 @@ Tracker video-analysis software (Sec. III-B). This module reads both kinds of fi
 the three steps a comparison needs:
 
 1. **Files.** :func:`read_motive_csv` / :func:`write_motive_csv` for OptiTrack Motive CSV
-   exports (format 1.23 and later), :func:`read_tracker` for Tracker (Open Source Physics)
+   exports (format 1.21, and 1.23 and later), :func:`read_tracker` for Tracker (Open Source Physics)
    data exports. Motive lengths come out in metres (converted from the file's Length
    Units); a Tracker export does not say its units, so :func:`read_tracker` returns
    Tracker's own units, as set in Tracker (usually m and s): convert them yourself.
@@ -28,8 +28,10 @@ Motive CSV layout (as read and as written)
 One key/value row (``Format Version,1.23,Take Name,…,Length Units,Millimeters,…``),
 optionally a blank row, then header rows found by their first cells: ``,Type,…``,
 ``,Name,…``, ``,ID,…``, ``,Parent,…`` (format 1.24 and later), ``,,Rotation,…`` (the
-quantity of each column), and ``Frame,Time (Seconds),X,Y,Z,W,…`` (its axis). One data row
-per frame; an occluded marker or an untracked rigid body leaves its cells blank (NaN here).
+quantity of each column), and ``Frame,Time (Seconds),X,Y,Z,W,…`` (its axis). Format 1.21
+(read, not written) has the same rows without the labels: four rows starting ``,,``
+(type, name, ID, quantity, in that order), and ``Frame,Time,…``. One data row per frame;
+an occluded marker or an untracked rigid body leaves its cells blank (NaN here).
 A rigid body has Rotation X, Y, Z, W (a quaternion, scalar last as in
 :class:`scipy.spatial.transform.Rotation`), Position X, Y, Z and, with quality statistics
 on, a Mean Marker Error column. Its Rigid Body Marker columns (named ``Body:Marker1``…)
@@ -164,7 +166,12 @@ class MotiveTake:
 
 
 def _read_text(path: Path) -> str:
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise MocapFileError(path, None, "is a folder, not a file") from None
+    except OSError as e:
+        raise MocapFileError(path, None, f"cannot read it ({e.strerror or e})") from None
     if data[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # Excel's "Unicode text"
         return data.decode("utf-16")
     try:
@@ -226,10 +233,15 @@ def _meta_number(meta: dict[str, str], key: str, path, row: int) -> float:
         ) from None
 
 
-def _find_headers(records, start: int, path):
-    """Scan the header rows after the key/value row; return (labelled rows, quantity, axis)."""
+def _find_headers(records, start: int, path, version: str):
+    """Scan the header rows after the key/value row; return (labelled rows, quantity, axis).
+
+    Two layouts: from format 1.23 on, ``,Type``, ``,Name``, ``,ID`` (``,Parent``) rows
+    labelled in their second cell and one unlabelled quantity row; in format 1.21 all four
+    (type, name, ID, quantity) unlabelled, in that order.
+    """
     labelled: dict[str, list[str]] = {}
-    quantity = None
+    unlabelled: list[list[str]] = []
     for i in range(start, len(records)):
         row, cells = records[i]
         first = cells[0].strip() if cells else ""
@@ -237,26 +249,36 @@ def _find_headers(records, start: int, path):
         if not any(c.strip() for c in cells):
             continue
         if first == "Frame":
-            if second != "Time (Seconds)":  # Motive's only time unit; read as seconds
+            if second not in ("Time (Seconds)", "Time"):  # Motive's only unit (1.21: "Time")
                 raise MocapFileError(
                     path, row, f"expected 'Time (Seconds)' after 'Frame', got {second!r}"
                 )
+            if not labelled and len(unlabelled) == 4:  # format 1.21
+                labelled = dict(zip(("Type", "Name", "ID"), unlabelled, strict=False))
+                unlabelled = unlabelled[3:]
+            if len(unlabelled) > 1 or (not labelled and unlabelled):
+                raise MocapFileError(
+                    path, row, f"{len(unlabelled)} header rows starting ',,' before it, in "
+                    f"format {version or '?'}: not a layout this reader knows (format 1.21: "
+                    "four, for type, name, ID and quantity; 1.23 and later: one, for the "
+                    "quantity, after ',Type', ',Name', ',ID' rows)",
+                )  # fmt: skip
             for label in ("Type", "Name"):
                 if label not in labelled:
                     raise MocapFileError(
                         path, row, f"missing the ',{label},…' header row before it"
                     )
-            if quantity is None:
+            if not unlabelled:
                 raise MocapFileError(
                     path, row, "missing the ',,Rotation/Position,…' header row before it"
                 )
-            return labelled, quantity, cells, i
+            return labelled, unlabelled[0], cells, i
         if first == "" and second in _HEADER_LABELS:
             if second in labelled:
                 raise MocapFileError(path, row, f"a second ',{second},…' header row")
             labelled[second] = cells
-        elif first == "" and second == "" and quantity is None:
-            quantity = cells
+        elif first == "" and second == "":
+            unlabelled.append(cells)
         else:
             raise MocapFileError(
                 path,
@@ -288,7 +310,8 @@ def _axes(values, cols, want, what, path, row):
 
 
 def read_motive_csv(path) -> MotiveTake:
-    """Read an OptiTrack Motive CSV export (format 1.23 or later, header information on).
+    """Read an OptiTrack Motive CSV export (format 1.21, or 1.23 and later; header
+    information on).
 
     Parameters
     ----------
@@ -336,7 +359,8 @@ def read_motive_csv(path) -> MotiveTake:
     if not 0 < frame_rate < np.inf:
         raise MocapFileError(path, meta_row, f"'{rate_key}' must be > 0 Hz, got {frame_rate:g}")
 
-    labelled, quantity, axis_row, axis_index = _find_headers(records, start + 1, path)
+    version = meta.get("Format Version", "")
+    labelled, quantity, axis_row, axis_index = _find_headers(records, start + 1, path, version)
     header = [labelled["Type"], labelled["Name"], labelled.get("ID", []), quantity, axis_row]
     width = max(len(h) for h in header)
     types, names, ids, quantities, axes = (h + [""] * (width - len(h)) for h in header)
@@ -369,7 +393,7 @@ def read_motive_csv(path) -> MotiveTake:
         raise MocapFileError(path, rows[i + 1], f"time {values[i + 1, 1]:g} s is not after row "
                              f"{rows[i]}'s {values[i, 1]:g} s")  # fmt: skip
     total = meta.get("Total Exported Frames", "")
-    if total.isdigit() and int(total) != len(data):
+    if total.isdigit() and (len(total) > 18 or int(total) != len(data)):
         warnings.warn(f"{path}: {len(data)} data rows, but the header says Total Exported "
                       f"Frames = {total}: the file may be cut short", stacklevel=2)  # fmt: skip
 

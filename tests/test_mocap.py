@@ -628,3 +628,50 @@ def test_the_module_says_which_reader_gives_metres():
     assert "Every length comes out in metres" not in doc
     assert "read_tracker` returns Tracker's own units" in doc
     assert "units set in Tracker" in " ".join(mocap.read_tracker.__doc__.split())
+
+
+# --------------------------------------------------------------------------- Motive 1.21
+
+
+def _as_1_21(lines):
+    """The 1.23 sample in format 1.21's layout (OptiTrack's CSV export documentation and
+    exports of the time): the Type, Name and ID rows carry no label, so rows 3 to 6 all
+    start with two blank cells, and the time column is headed ``Time``."""
+    out = [lines[0].replace("Format Version,1.23", "Format Version,1.21"), lines[1]]
+    for label, row in zip(("Type", "Name", "ID"), lines[2:5], strict=True):
+        assert row.startswith(f",{label},")
+        out.append(",," + row[len(label) + 2 :])
+    out += [lines[5], lines[6].replace("Time (Seconds)", "Time"), *lines[7:]]
+    return out
+
+
+def test_motive_1_21_reads_as_its_1_23_twin(tmp_path):
+    path = tmp_path / "take_1.21.csv"
+    path.write_text("\n".join(_as_1_21(SAMPLE)) + "\n")
+    got, want = mocap.read_motive_csv(path), mocap.read_motive_csv(MOTIVE_MM)
+    assert got.meta["Format Version"] == "1.21"
+    _assert_takes_match(got, want, rtol=0, atol=0)
+    assert got.ids == want.ids
+
+
+def test_an_unknown_header_layout_names_its_version_and_the_known_ones(tmp_path):
+    lines = _as_1_21(SAMPLE)
+    del lines[4]  # three unlabelled rows: neither layout
+    path = tmp_path / "odd.csv"
+    path.write_text("\n".join(lines).replace("Version,1.21", "Version,1.19") + "\n")
+    with pytest.raises(
+        mocap.MocapFileError, match=r"odd\.csv: row 6: .*format 1\.19.*1\.21.*1\.23"
+    ):
+        mocap.read_motive_csv(path)
+
+
+def test_a_folder_or_an_absurd_frame_count_is_named(tmp_path):
+    with pytest.raises(mocap.MocapFileError, match=rf"{tmp_path.name}: is a folder"):
+        mocap.read_motive_csv(tmp_path)
+    with pytest.raises(mocap.MocapFileError, match=rf"{tmp_path.name}: is a folder"):
+        mocap.read_tracker(tmp_path)
+    path = tmp_path / "take.csv"
+    path.write_text("\n".join(_edit(SAMPLE, 1, lambda s: s.replace(
+        "Total Exported Frames,5", "Total Exported Frames," + "9" * 5000))) + "\n")  # fmt: skip
+    with pytest.warns(UserWarning, match=r"take\.csv: 5 data rows, but the header says"):
+        mocap.read_motive_csv(path)
