@@ -675,3 +675,24 @@ def test_a_folder_or_an_absurd_frame_count_is_named(tmp_path):
         "Total Exported Frames,5", "Total Exported Frames," + "9" * 5000))) + "\n")  # fmt: skip
     with pytest.warns(UserWarning, match=r"take\.csv: 5 data rows, but the header says"):
         mocap.read_motive_csv(path)
+
+
+def test_reading_a_long_take_holds_its_arrays_not_every_cell_as_a_string(tmp_path):
+    import tracemalloc
+
+    n, rng = 8000, np.random.default_rng(0)
+    body = mocap.RigidBody(position=rng.normal(size=(n, 3)), rotation=rng.normal(size=(n, 4)))
+    markers = {f"M{k}": rng.normal(size=(n, 3)) for k in range(6)}
+    take = mocap.MotiveTake(time=np.arange(n) / 120, frame=np.arange(n), frame_rate=120.0,
+                            rigid_bodies={"tip": body}, markers=markers)  # fmt: skip
+    path = tmp_path / "long.csv"
+    mocap.write_motive_csv(path, take)
+    tracemalloc.start()
+    try:
+        back = mocap.read_motive_csv(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    _assert_takes_match(back, take, atol=1e-6)
+    size = path.stat().st_size
+    assert peak < 8 * size, f"peak {peak / size:.1f}x the file's {size / 1e6:.1f} MB (was 21x)"
