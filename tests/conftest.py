@@ -36,3 +36,15 @@ def require_tool(*names: str) -> dict[str, str]:
     missing = [n for n, p in found.items() if p is None]
     require(not missing, f"needs {', '.join(missing)} on PATH (installed by .ci/run)")
     return found  # type: ignore[return-value]
+
+
+def traced_peak(call):
+    """``(call(), peak)``: its result and the most memory Python allocated during it [bytes]."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        result = call()
+        return result, tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()

@@ -9,6 +9,7 @@ from pathlib import Path
 import ezdxf
 import numpy as np
 import pytest
+from conftest import traced_peak
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -442,16 +443,12 @@ def test_the_largest_bed_is_taken_either_way_round():
 
 
 def test_placing_patches_costs_what_the_pattern_needs_not_the_sheet():
-    import tracemalloc
-
     # Small patches, no margins, the largest bed: about 7e5 free patch places on the sheet,
     # of which the pattern needs 30. Placing them must not list every place.
-    tracemalloc.start()
-    try:
-        small = {"a3": 0.003, "a2": 0.053, "patch_height": 0.003, "hole_offset": 0.0002}
-        p = fab.YoshimuraPattern(**small, hole_diameter=1e-4, margin=0.0, sheet=fab.Sheet(3.2, 2.2))
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    small = {"a3": 0.003, "a2": 0.053, "patch_height": 0.003, "hole_offset": 0.0002}
+    sheet = fab.Sheet(3.2, 2.2)
+    p, peak = traced_peak(
+        lambda: fab.YoshimuraPattern(**small, hole_diameter=1e-4, margin=0.0, sheet=sheet)
+    )
     assert len(p.layout()["patches"]) == p.n_holes == 30
     assert peak < 5e6, f"{peak / 1e6:.0f} MB to place {p.n_holes} patches"

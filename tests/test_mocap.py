@@ -8,6 +8,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+from conftest import traced_peak
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -678,8 +679,6 @@ def test_a_folder_or_an_absurd_frame_count_is_named(tmp_path):
 
 
 def test_reading_a_long_take_holds_its_arrays_not_every_cell_as_a_string(tmp_path):
-    import tracemalloc
-
     n, rng = 8000, np.random.default_rng(0)
     body = mocap.RigidBody(position=rng.normal(size=(n, 3)), rotation=rng.normal(size=(n, 4)))
     markers = {f"M{k}": rng.normal(size=(n, 3)) for k in range(6)}
@@ -687,12 +686,7 @@ def test_reading_a_long_take_holds_its_arrays_not_every_cell_as_a_string(tmp_pat
                             rigid_bodies={"tip": body}, markers=markers)  # fmt: skip
     path = tmp_path / "long.csv"
     mocap.write_motive_csv(path, take)
-    tracemalloc.start()
-    try:
-        back = mocap.read_motive_csv(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    back, peak = traced_peak(lambda: mocap.read_motive_csv(path))
     _assert_takes_match(back, take, atol=1e-6)
     size = path.stat().st_size
     assert peak < 8 * size, f"peak {peak / size:.1f}x the file's {size / 1e6:.1f} MB (was 21x)"

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import traced_peak
 
 from origami_lab import rig, schedules
 from origami_lab.rig import recording, wire
@@ -282,17 +283,10 @@ def test_a_recording_cut_inside_its_first_frame_is_empty_not_an_error(tmp_path, 
 
 
 def test_reading_a_recording_streams_its_bytes(tmp_path, hello):
-    import tracemalloc
-
     path = tmp_path / "long.rec"
     _synthetic(path, 320_000, hello)  # 8 MB: 12x its size before, about 2x now
     size = path.stat().st_size
-    tracemalloc.start()
-    try:
-        rec = recording.read_recording(path)
-        peak = tracemalloc.get_traced_memory()[1]
-    finally:
-        tracemalloc.stop()
+    rec, peak = traced_peak(lambda: recording.read_recording(path))
     assert len(rec.samples) == 320_000
     assert peak < 3 * size, f"peak {peak / size:.1f}x the file's {size / 1e6:.1f} MB"
 
