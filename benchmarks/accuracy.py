@@ -33,11 +33,11 @@ def rms(x, axis=None):
 def measure(chain_name: str, seed: int, out: Path) -> dict:
     g = ManipulatorGeometry()
     url = f"mock://?seed={seed}&speed=max&chain={chain_name}"
-    quiet = demo.ProgressBar(io.StringIO())
+    quiet = io.StringIO()  # the progress bars' text
     with rig.open_rig(url) as r:
         plant = r.serial.plant
         chain, noise_v = plant.params.sensor.chain, plant.params.sensor.noise_v
-        maps, _, _ = demo.calibrate(r, out, chain, quiet, seed)
+        maps, _, _ = demo.calibrate(r, out, chain, seed, quiet)
         est = Estimator(chain, maps, g, fs_hz=demo.RATE_HZ)
         run = experiments.follow(r, schedules.cyclic(cycles=2, geometry=g), est)
         truth, boot = plant.truth(), r.serial.boot_time
