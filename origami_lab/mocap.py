@@ -6,8 +6,10 @@ Tracker video-analysis software (Sec. III-B). This module reads both kinds of fi
 the three steps a comparison needs:
 
 1. **Files.** :func:`read_motive_csv` / :func:`write_motive_csv` for OptiTrack Motive CSV
-   exports (format 1.23 and later), :func:`read_tracker` for Tracker (Open Source Physics)
-   data exports. Every length comes out in metres.
+   exports (format 1.21, and 1.23 and later), :func:`read_tracker` for Tracker (Open Source Physics)
+   data exports. Motive lengths come out in metres (converted from the file's Length
+   Units); a Tracker export does not say its units, so :func:`read_tracker` returns
+   Tracker's own units, as set in Tracker (usually m and s): convert them yourself.
 2. **Time.** :func:`align_time`: the two recordings start at different moments; the delay
    is the peak of their normalized cross-correlation, refined below one sample by a
    parabola through the peak and its two neighbours.
@@ -26,8 +28,10 @@ Motive CSV layout (as read and as written)
 One key/value row (``Format Version,1.23,Take Name,…,Length Units,Millimeters,…``),
 optionally a blank row, then header rows found by their first cells: ``,Type,…``,
 ``,Name,…``, ``,ID,…``, ``,Parent,…`` (format 1.24 and later), ``,,Rotation,…`` (the
-quantity of each column), and ``Frame,Time (Seconds),X,Y,Z,W,…`` (its axis). One data row
-per frame; an occluded marker or an untracked rigid body leaves its cells blank (NaN here).
+quantity of each column), and ``Frame,Time (Seconds),X,Y,Z,W,…`` (its axis). Format 1.21
+(read, not written) has the same rows without the labels: four rows starting ``,,``
+(type, name, ID, quantity, in that order), and ``Frame,Time,…``. One data row per frame;
+an occluded marker or an untracked rigid body leaves its cells blank (NaN here).
 A rigid body has Rotation X, Y, Z, W (a quaternion, scalar last as in
 :class:`scipy.spatial.transform.Rotation`), Position X, Y, Z and, with quality statistics
 on, a Mean Marker Error column. Its Rigid Body Marker columns (named ``Body:Marker1``…)
@@ -39,7 +43,6 @@ from __future__ import annotations
 
 import codecs
 import csv
-import io
 import re
 import warnings
 from collections.abc import Mapping
@@ -162,7 +165,12 @@ class MotiveTake:
 
 
 def _read_text(path: Path) -> str:
-    data = path.read_bytes()
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError:
+        raise MocapFileError(path, None, "is a folder, not a file") from None
+    except OSError as e:
+        raise MocapFileError(path, None, f"cannot read it ({e.strerror or e})") from None
     if data[:2] in (codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE):  # Excel's "Unicode text"
         return data.decode("utf-16")
     try:
@@ -224,10 +232,71 @@ def _meta_number(meta: dict[str, str], key: str, path, row: int) -> float:
         ) from None
 
 
-def _find_headers(records, start: int, path):
-    """Scan the header rows after the key/value row; return (labelled rows, quantity, axis)."""
+#: Rows read, at most, before the 'Frame,Time (Seconds)' row (a take has about 8).
+_MAX_HEADER_ROWS = 64
+#: Data rows converted at a time: the text of only so many rows is held as Python strings.
+_BLOCK_ROWS = 1024
+
+
+def _csv_records(text: str, path):
+    """(line number, cells) of each CSV record of ``text``, one at a time."""
+
+    def lines():
+        start, n = 0, len(text)
+        while start < n:
+            end = text.find("\n", start)
+            end = n if end < 0 else end + 1
+            yield text[start:end]
+            start = end
+
+    reader = csv.reader(lines())
+    try:
+        for cells in reader:
+            yield reader.line_num, cells
+    except csv.Error as err:
+        raise MocapFileError(path, reader.line_num, f"not a CSV file ({err})") from None
+
+
+def _data_rows(records, width: int, labels: list[str], path) -> tuple[np.ndarray, np.ndarray]:
+    """The non-blank data rows of ``records`` as floats (N, width), block by block, and
+    their line numbers (N,); a short or long row raises naming it."""
+    blocks, numbers = [], []
+    cells: list[list[str]] = []
+    rows: list[int] = []
+
+    def convert():
+        blocks.append(_to_float(cells, rows, labels, path).reshape(len(rows), width))
+        numbers.append(np.array(rows, dtype=np.int64))
+        cells.clear()
+        rows.clear()
+
+    for r, row in records:
+        if not any(x.strip() for x in row):
+            continue
+        if len(row) < width:
+            raise MocapFileError(path, r, f"short row: {len(row)} cells, expected {width}")
+        if any(x.strip() for x in row[width:]):
+            raise MocapFileError(path, r, f"long row: {len(row)} cells, expected {width}")
+        cells.append(row[:width])
+        rows.append(r)
+        if len(rows) == _BLOCK_ROWS:
+            convert()
+    if rows or not blocks:
+        convert()
+    if len(blocks) == 1:
+        return blocks[0], numbers[0]
+    return np.concatenate(blocks), np.concatenate(numbers)
+
+
+def _find_headers(records, start: int, path, version: str):
+    """Scan the header rows after the key/value row; return (labelled rows, quantity, axis).
+
+    Two layouts: from format 1.23 on, ``,Type``, ``,Name``, ``,ID`` (``,Parent``) rows
+    labelled in their second cell and one unlabelled quantity row; in format 1.21 all four
+    (type, name, ID, quantity) unlabelled, in that order.
+    """
     labelled: dict[str, list[str]] = {}
-    quantity = None
+    unlabelled: list[list[str]] = []
     for i in range(start, len(records)):
         row, cells = records[i]
         first = cells[0].strip() if cells else ""
@@ -235,26 +304,36 @@ def _find_headers(records, start: int, path):
         if not any(c.strip() for c in cells):
             continue
         if first == "Frame":
-            if second != "Time (Seconds)":  # Motive's only time unit; read as seconds
+            if second not in ("Time (Seconds)", "Time"):  # Motive's only unit (1.21: "Time")
                 raise MocapFileError(
                     path, row, f"expected 'Time (Seconds)' after 'Frame', got {second!r}"
                 )
+            if not labelled and len(unlabelled) == 4:  # format 1.21
+                labelled = dict(zip(("Type", "Name", "ID"), unlabelled, strict=False))
+                unlabelled = unlabelled[3:]
+            if len(unlabelled) > 1 or (not labelled and unlabelled):
+                raise MocapFileError(
+                    path, row, f"{len(unlabelled)} header rows starting ',,' before it, in "
+                    f"format {version or '?'}: not a layout this reader knows (format 1.21: "
+                    "four, for type, name, ID and quantity; 1.23 and later: one, for the "
+                    "quantity, after ',Type', ',Name', ',ID' rows)",
+                )  # fmt: skip
             for label in ("Type", "Name"):
                 if label not in labelled:
                     raise MocapFileError(
                         path, row, f"missing the ',{label},…' header row before it"
                     )
-            if quantity is None:
+            if not unlabelled:
                 raise MocapFileError(
                     path, row, "missing the ',,Rotation/Position,…' header row before it"
                 )
-            return labelled, quantity, cells, i
+            return labelled, unlabelled[0], cells, i
         if first == "" and second in _HEADER_LABELS:
             if second in labelled:
                 raise MocapFileError(path, row, f"a second ',{second},…' header row")
             labelled[second] = cells
-        elif first == "" and second == "" and quantity is None:
-            quantity = cells
+        elif first == "" and second == "":
+            unlabelled.append(cells)
         else:
             raise MocapFileError(
                 path,
@@ -286,7 +365,8 @@ def _axes(values, cols, want, what, path, row):
 
 
 def read_motive_csv(path) -> MotiveTake:
-    """Read an OptiTrack Motive CSV export (format 1.23 or later, header information on).
+    """Read an OptiTrack Motive CSV export (format 1.21, or 1.23 and later; header
+    information on).
 
     Parameters
     ----------
@@ -305,13 +385,21 @@ def read_motive_csv(path) -> MotiveTake:
         A ``ValueError`` naming the file and the row: missing header rows, a short row, a
         cell that is not a number, unknown length units, a rotation type other than
         Quaternion.
+
+    Notes
+    -----
+    The data rows are converted a block at a time, so reading takes about 3 times the
+    file's size in memory (the text and the arrays; it was 21 times when every cell was
+    first held as a Python string).
     """
     path = Path(path)
-    try:
-        reader = csv.reader(io.StringIO(_read_text(path), newline=""))
-        records = [(reader.line_num, cells) for cells in reader]
-    except csv.Error as err:
-        raise MocapFileError(path, reader.line_num, f"not a CSV file ({err})") from None
+    stream = _csv_records(_read_text(path), path)
+    records, filled = [], 0  # the rows down to the 'Frame' row; the data rows stream below
+    for record in stream:
+        records.append(record)
+        filled += any(x.strip() for x in record[1])
+        if (record[1] and record[1][0].strip() == "Frame") or filled > _MAX_HEADER_ROWS:
+            break
     start = next((i for i, (_, c) in enumerate(records) if any(x.strip() for x in c)), None)
     if start is None:
         raise MocapFileError(path, None, "the file is empty")
@@ -334,25 +422,18 @@ def read_motive_csv(path) -> MotiveTake:
     if not 0 < frame_rate < np.inf:
         raise MocapFileError(path, meta_row, f"'{rate_key}' must be > 0 Hz, got {frame_rate:g}")
 
-    labelled, quantity, axis_row, axis_index = _find_headers(records, start + 1, path)
+    version = meta.get("Format Version", "")
+    labelled, quantity, axis_row, axis_index = _find_headers(records, start + 1, path, version)
     header = [labelled["Type"], labelled["Name"], labelled.get("ID", []), quantity, axis_row]
     width = max(len(h) for h in header)
     types, names, ids, quantities, axes = (h + [""] * (width - len(h)) for h in header)
 
-    data = [(r, c) for r, c in records[axis_index + 1 :] if any(x.strip() for x in c)]
-    if not data:
-        raise MocapFileError(path, records[axis_index][0], "no data rows after this header row")
-    for r, cells in data:
-        if len(cells) < width:
-            raise MocapFileError(path, r, f"short row: {len(cells)} cells, expected {width}")
-        if any(x.strip() for x in cells[width:]):
-            raise MocapFileError(path, r, f"long row: {len(cells)} cells, expected {width}")
     labels = ["Frame", "Time"] + [
         f"{names[c]} {quantities[c]} {axes[c]}".strip() for c in range(2, width)
     ]
-    values = _to_float([c[:width] for _, c in data], [r for r, _ in data], labels, path)
-    values = values.reshape(len(data), width)
-    rows = [r for r, _ in data]
+    values, rows = _data_rows(stream, width, labels, path)
+    if not len(rows):
+        raise MocapFileError(path, records[axis_index][0], "no data rows after this header row")
     for col, what in ((0, "frame number"), (1, "time")):
         bad = np.flatnonzero(~np.isfinite(values[:, col]))
         if bad.size:
@@ -367,8 +448,8 @@ def read_motive_csv(path) -> MotiveTake:
         raise MocapFileError(path, rows[i + 1], f"time {values[i + 1, 1]:g} s is not after row "
                              f"{rows[i]}'s {values[i, 1]:g} s")  # fmt: skip
     total = meta.get("Total Exported Frames", "")
-    if total.isdigit() and int(total) != len(data):
-        warnings.warn(f"{path}: {len(data)} data rows, but the header says Total Exported "
+    if total.isdigit() and (len(total) > 18 or int(total) != len(rows)):
+        warnings.warn(f"{path}: {len(rows)} data rows, but the header says Total Exported "
                       f"Frames = {total}: the file may be cut short", stacklevel=2)  # fmt: skip
 
     axis_row_number = records[axis_index][0]

@@ -8,6 +8,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+from conftest import traced_peak
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -620,3 +621,72 @@ def test_a_base_rigid_body_puts_the_take_in_the_rig_frame_without_fitting():
     assert hidden.errors.rmse < 1e-6  # Kabsch turns the take to match
     with pytest.raises(ValueError, match="never seen"):
         mocap.frame_from_body(mocap.RigidBody(np.full((3, 3), np.nan), np.full((3, 4), np.nan)))
+
+
+def test_the_module_says_which_reader_gives_metres():
+    # it said "every length comes out in metres", but read_tracker keeps Tracker's units
+    doc = " ".join(mocap.__doc__.split())
+    assert "Every length comes out in metres" not in doc
+    assert "read_tracker` returns Tracker's own units" in doc
+    assert "units set in Tracker" in " ".join(mocap.read_tracker.__doc__.split())
+
+
+# --------------------------------------------------------------------------- Motive 1.21
+
+
+def _as_1_21(lines):
+    """The 1.23 sample in format 1.21's layout (OptiTrack's CSV export documentation and
+    exports of the time): the Type, Name and ID rows carry no label, so rows 3 to 6 all
+    start with two blank cells, and the time column is headed ``Time``."""
+    out = [lines[0].replace("Format Version,1.23", "Format Version,1.21"), lines[1]]
+    for label, row in zip(("Type", "Name", "ID"), lines[2:5], strict=True):
+        assert row.startswith(f",{label},")
+        out.append(",," + row[len(label) + 2 :])
+    out += [lines[5], lines[6].replace("Time (Seconds)", "Time"), *lines[7:]]
+    return out
+
+
+def test_motive_1_21_reads_as_its_1_23_twin(tmp_path):
+    path = tmp_path / "take_1.21.csv"
+    path.write_text("\n".join(_as_1_21(SAMPLE)) + "\n")
+    got, want = mocap.read_motive_csv(path), mocap.read_motive_csv(MOTIVE_MM)
+    assert got.meta["Format Version"] == "1.21"
+    _assert_takes_match(got, want, rtol=0, atol=0)
+    assert got.ids == want.ids
+
+
+def test_an_unknown_header_layout_names_its_version_and_the_known_ones(tmp_path):
+    lines = _as_1_21(SAMPLE)
+    del lines[4]  # three unlabelled rows: neither layout
+    path = tmp_path / "odd.csv"
+    path.write_text("\n".join(lines).replace("Version,1.21", "Version,1.19") + "\n")
+    with pytest.raises(
+        mocap.MocapFileError, match=r"odd\.csv: row 6: .*format 1\.19.*1\.21.*1\.23"
+    ):
+        mocap.read_motive_csv(path)
+
+
+def test_a_folder_or_an_absurd_frame_count_is_named(tmp_path):
+    with pytest.raises(mocap.MocapFileError, match=rf"{tmp_path.name}: is a folder"):
+        mocap.read_motive_csv(tmp_path)
+    with pytest.raises(mocap.MocapFileError, match=rf"{tmp_path.name}: is a folder"):
+        mocap.read_tracker(tmp_path)
+    path = tmp_path / "take.csv"
+    path.write_text("\n".join(_edit(SAMPLE, 1, lambda s: s.replace(
+        "Total Exported Frames,5", "Total Exported Frames," + "9" * 5000))) + "\n")  # fmt: skip
+    with pytest.warns(UserWarning, match=r"take\.csv: 5 data rows, but the header says"):
+        mocap.read_motive_csv(path)
+
+
+def test_reading_a_long_take_holds_its_arrays_not_every_cell_as_a_string(tmp_path):
+    n, rng = 8000, np.random.default_rng(0)
+    body = mocap.RigidBody(position=rng.normal(size=(n, 3)), rotation=rng.normal(size=(n, 4)))
+    markers = {f"M{k}": rng.normal(size=(n, 3)) for k in range(6)}
+    take = mocap.MotiveTake(time=np.arange(n) / 120, frame=np.arange(n), frame_rate=120.0,
+                            rigid_bodies={"tip": body}, markers=markers)  # fmt: skip
+    path = tmp_path / "long.csv"
+    mocap.write_motive_csv(path, take)
+    back, peak = traced_peak(lambda: mocap.read_motive_csv(path))
+    _assert_takes_match(back, take, atol=1e-6)
+    size = path.stat().st_size
+    assert peak < 8 * size, f"peak {peak / size:.1f}x the file's {size / 1e6:.1f} MB (was 21x)"
