@@ -1,24 +1,46 @@
-"""Self-checking exercises for the notebooks.
+"""The notebooks' exercises: expected values, tolerances, hints and common mistakes.
 
-A notebook cell sets ``answer = None`` for the student to fill in, then calls
-:func:`check`. An unanswered exercise prints a reminder instead of failing, so the
-notebooks run top to bottom headless; a wrong answer prints what was expected in kind
-(units, tolerance) and a hint, never the value itself.
+Each exercise has an id, ``"02.1"`` for notebook 02's first exercise. Its expected value
+is computed here, from the kit's own models (never typed in as a number), so that a
+student's cell holds only the student's work::
+
+    answer = 0.6           # the student's value, in the unit the question asks for
+    check("02.1", answer)  # ✓, or what is wrong with it
+
+Some exercises are about the notebook's own data (a fit, a recorded run): their check
+takes those objects as keywords, ``check("03.2", answer, length_map=m2)``.
+
+An unanswered exercise (``answer = None``) is reported as such, never as an error, so
+that a notebook runs top to bottom before anyone has answered. A wrong answer gets the
+tolerance that is accepted and a hint, never the value itself; an answer that matches a
+known mistake (radians for degrees, mm for m, a sign, N units against N + 1 rings, a
+power per arm against a power per bridge …) is told which mistake it is. An angle that
+is right modulo 360° (270° for −90°) is accepted, with a word.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+__all__ = ["EXERCISES", "Exercise", "Mistake", "Result", "check", "compare"]
 
 
 @dataclass(frozen=True)
 class Result:
-    """Outcome of one check: ``status`` is "correct", "wrong" or "unanswered"."""
+    """Outcome of one check.
+
+    ``status`` is "correct", "wrong" or "unanswered"; ``mistake`` names the common
+    mistake the answer matched (also for an accepted one, such as an angle wrap), or is
+    ``None``. A Result is true only when correct.
+    """
 
     status: str
     message: str
+    mistake: str | None = None
 
     def __bool__(self) -> bool:
         return self.status == "correct"
@@ -31,7 +53,69 @@ class Result:
         return self.message
 
 
-def check(
+@dataclass(frozen=True)
+class Mistake:
+    """A common mistake: the answer it leads to, and what to say about it.
+
+    Parameters
+    ----------
+    name : str
+        The mistake's name, shown to the student ("radians for degrees").
+    value : callable
+        ``value(expected, context) -> float``: the answer the mistake gives.
+    message : str
+        What to do about it (never the expected value).
+    accept : bool
+        The "mistake" is the right answer in another form (an angle wrap): accepted.
+    """
+
+    name: str
+    value: Callable[[float, Mapping[str, Any]], float]
+    message: str
+    accept: bool = False
+
+
+def _squared(e, _ctx):
+    return e**2  # a square where its root was asked (power for amplitude, MSE for RMSE)
+
+
+def _scaled(factor: float) -> Callable[[float, Mapping[str, Any]], float]:
+    return lambda e, _ctx: e * factor
+
+
+RADIANS_FOR_DEGREES = Mistake(
+    "radians for degrees", _scaled(np.pi / 180), "the answer is asked in degrees (× 180/π)."
+)
+M_FOR_MM = Mistake(
+    "m for mm", _scaled(1e-3), "this looks like metres; the answer is asked in mm (× 1000)."
+)
+MM_FOR_M = Mistake(
+    "mm for m", _scaled(1e3), "this looks like millimetres; the answer is asked in m (÷ 1000)."
+)
+MW_FOR_W = Mistake(
+    "mW for W", _scaled(1e3), "this looks like milliwatts; the answer is asked in W (÷ 1000)."
+)
+SIGN = Mistake("a sign", _scaled(-1.0), "the size is right but the sign is wrong.")
+_GENERIC = {"deg": (RADIANS_FOR_DEGREES,), "mm": (M_FOR_MM,), "m": (MM_FOR_M,), "W": (MW_FOR_W,)}
+
+
+def _angle_wrap_close(a: np.ndarray, e: np.ndarray, rtol: float, atol: float) -> bool:
+    """True if ``a`` equals ``e`` modulo 360° (but not plainly equal) [deg]."""
+    turns = np.round((a - e) / 360.0)
+    return bool(np.all(turns != 0)) and bool(
+        np.all(np.isclose(a - 360.0 * turns, e, rtol=rtol, atol=atol))
+    )
+
+
+def _tolerance_text(rtol: float, atol: float, unit: str) -> str:
+    # isclose accepts |a − e| <= atol + rtol·|e|: say so, without the value of e
+    parts = ([f"{rtol:.3g} × the value"] if rtol else []) + (
+        [f"{atol:g}" + (f" {unit}" if unit else "")] if atol else []
+    )
+    return "within ±(" + " + ".join(parts) + ")" if len(parts) > 1 else f"within ±{parts[0]}"
+
+
+def compare(
     answer,
     expected,
     *,
@@ -40,6 +124,8 @@ def check(
     rtol: float = 0.02,
     atol: float = 0.0,
     hint: str = "",
+    mistakes: tuple[Mistake, ...] = (),
+    context: Mapping[str, Any] | None = None,
 ) -> Result:
     """Compare a student's ``answer`` with ``expected`` (numbers or arrays).
 
@@ -52,11 +138,18 @@ def check(
     what : str
         What the exercise asks for, used in the message ("the bridge power").
     unit : str
-        The unit the answer is expected in, shown in the messages.
+        The unit the answer is expected in, shown in the messages. "deg" also accepts
+        an angle that is right modulo 360° and recognises radians; "mm", "m" and "W"
+        recognise an answer in the neighbouring unit.
     rtol, atol : float
-        Relative and absolute tolerances, as in :func:`numpy.isclose`.
+        Relative and absolute tolerances, as in :func:`numpy.isclose`; a mistake is
+        recognised with the same tolerances around the value it leads to.
     hint : str
-        Shown when the answer is wrong.
+        Shown when the answer is wrong and matches no known mistake.
+    mistakes : tuple of Mistake
+        The exercise's own common mistakes, tried after the unit's.
+    context : mapping, optional
+        Passed to each mistake's ``value``.
     """
     suffix = f" [{unit}]" if unit else ""
     if answer is None or answer is Ellipsis:
@@ -64,16 +157,657 @@ def check(
     try:
         a = np.asarray(answer, dtype=float)
         e = np.asarray(expected, dtype=float)
-        ok = a.shape == e.shape or a.size == 1 or e.size == 1
-        ok = ok and bool(np.all(np.isclose(a, e, rtol=rtol, atol=atol)))
+        shapes_ok = a.shape == e.shape or a.size == 1 or e.size == 1
+        ok = shapes_ok and bool(np.all(np.isclose(a, e, rtol=rtol, atol=atol)))
     except (TypeError, ValueError):
         return Result("wrong", f"✗ {what}: expected a number{suffix}, got {answer!r}.")
     if ok:
         return Result("correct", f"✓ Correct: {what}{suffix}.")
-    # isclose accepts |a − e| <= atol + rtol·|e|: say so, without the value of e
-    parts = ([f"{rtol:.3g} × the value"] if rtol else []) + (
-        [f"{atol:g}" + (f" {unit}" if unit else "")] if atol else []
-    )
-    tol = "within ±(" + " + ".join(parts) + ")" if len(parts) > 1 else f"within ±{parts[0]}"
-    msg = f"✗ Not yet: {what}{suffix} should agree with the model {tol}."
+    if not shapes_ok:
+        return Result("wrong", f"✗ {what}: expected {e.size} value(s){suffix}, got {a.size}.")
+    if unit == "deg" and _angle_wrap_close(a, e, rtol, atol):
+        return Result(
+            "correct",
+            f"✓ Correct: {what}{suffix}. Your angle differs by whole turns of 360° from the "
+            "one the library reports (it gives angles between −180° and 180°): "
+            "the same direction.",
+            mistake="angle wrap",
+        )
+    ctx = {} if context is None else context
+    for m in (*_GENERIC.get(unit, ()), SIGN, *mistakes):
+        wrong_value = np.asarray(m.value(float(e) if e.size == 1 else e, ctx), dtype=float)
+        if np.all(np.isclose(wrong_value, e, rtol=rtol, atol=atol)):
+            continue  # this mistake changes nothing here: it cannot be told apart
+        if np.all(np.isclose(a, wrong_value, rtol=rtol, atol=atol)):
+            if m.accept:
+                return Result("correct", f"✓ Correct: {what}{suffix}; {m.message}", m.name)
+            return Result("wrong", f"✗ Not yet: {what}{suffix} — {m.name}: {m.message}", m.name)
+    band = _tolerance_text(rtol, atol, unit)
+    msg = f"✗ Not yet: {what}{suffix} should agree with the model {band}."
     return Result("wrong", f"{msg} {hint}".strip())
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """One exercise of a notebook: what it asks, how its value is computed, how checked.
+
+    ``expected(**context)`` computes the value from the kit's models; ``needs`` names
+    the keywords the notebook must pass (its own data), ``check`` refuses a call
+    without them.
+    """
+
+    id: str
+    what: str
+    unit: str
+    expected: Callable[..., float]
+    rtol: float = 0.02
+    atol: float = 0.0
+    hint: str = ""
+    mistakes: tuple[Mistake, ...] = ()
+    needs: tuple[str, ...] = ()
+    accepts: Callable[..., None] | None = field(default=None, repr=False)
+
+
+# -- the exercises, notebook by notebook -------------------------------------------------
+# Imports stay inside the functions: checking one notebook's answers does not load the
+# whole kit.
+
+
+def _pattern():
+    from origami_lab.fabrication import YoshimuraPattern
+
+    return YoshimuraPattern()  # the paper's unit cell, 5 units
+
+
+def _unit_rest_height(**_):
+    return _pattern().unit_height() * 1e3
+
+
+def _fold_stroke(**_):
+    return _pattern().stroke * 1e3
+
+
+_EX3_A1, _EX3_A3 = 0.040, 0.020  # notebook 01, exercise 3: a pattern of the student's own
+
+
+def _a2_required(**_):
+    # the mid-level crease above a corner: half a long face, the corner facet, half a face
+    return (_EX3_A1 / 2 + _EX3_A3 + _EX3_A1 / 2) * 1e3
+
+
+def _a2_builds(answer, **_):
+    from origami_lab.fabrication import YoshimuraPattern
+
+    YoshimuraPattern(a1=_EX3_A1, a3=_EX3_A3, a2=float(answer) * 1e-3)  # raises if refused
+
+
+def _one_ring_off(e, _ctx):
+    """A unit counted with both its rings, or a compressed tube with N rings, not N + 1."""
+    return e + _pattern().h0 * 1e3
+
+
+def _thread_power(**_):
+    from origami_lab import bridge
+
+    return float(bridge.PAPER_BRIDGE.powers(10.0).rx)
+
+
+def _arm_power(_e, _ctx):
+    from origami_lab import bridge
+
+    arm = bridge.PAPER_BRIDGE.powers(10.0)
+    return float(arm.rx + arm.r4)  # the thread and its partner R4, in series
+
+
+def _bridge_power(_e, _ctx):
+    from origami_lab import bridge
+
+    return float(bridge.PAPER_BRIDGE.total_power(10.0))
+
+
+def _uno_counts(**_):
+    from origami_lab import bridge
+
+    return float(bridge.paper_chain().counts_over(9.5, 10.5))
+
+
+def _the_uno_alone(_e, _ctx):
+    return _uno_counts()  # the counts of the paper's 1 Ω range, unamplified
+
+
+def _volts_not_counts(scale):
+    def value(_e, _ctx):
+        from origami_lab import bridge
+
+        v_b = bridge.PAPER_BRIDGE.v_b(np.array([9.5, 10.5]))  # node B, the pin the Uno reads
+        return abs(float(v_b[0] - v_b[1])) * scale
+
+    return value
+
+
+def _best_r4(**_):
+    from origami_lab import bridge
+
+    grid = bridge.series_values("E96", 1.0, 1e3)
+    sens = [bridge.WheatstoneBridge(10.0, 10.0, r4).sensitivity(10.0) for r4 in grid]
+    return float(grid[int(np.argmax(sens))])
+
+
+def _amplified_counts(**_):
+    from origami_lab import bridge
+
+    chain = bridge.ReadoutChain(
+        bridge.PAPER_BRIDGE, bridge.ADC.uno(), bridge.Amplifier(20, v_ref=2.5)
+    )
+    return float(chain.counts_over(9.5, 10.5))
+
+
+def _free_thread_12cm(**_):
+    from origami_lab import thread
+
+    return float(thread.PAPER_THREAD.resistance(0.12))
+
+
+def _shortening(*, length_map, **_):
+    r0 = length_map.r_center
+    return float(length_map(r0) - length_map(r0 - 0.1)) * 1e3
+
+
+def _gain_at_cutoff(*, fc, fs, **_):
+    from scipy import signal
+
+    from origami_lab import filters
+
+    sos = filters.StreamingLowpass(fc, fs, n_channels=1).sos
+    return float(abs(signal.sosfreqz(sos, worN=[fc], fs=fs)[1][0]))
+
+
+def _one_pass(_e, ctx):
+    return float(np.sqrt(_gain_at_cutoff(**ctx)))
+
+
+def _geometry(ctx):
+    from origami_lab.geometry import ManipulatorGeometry
+
+    return ctx.get("geometry") or ManipulatorGeometry()
+
+
+def _theta_one_tendon(**ctx):
+    from origami_lab import kinematics
+
+    g = _geometry(ctx)
+    rest = g.rest_length
+    return float(np.degrees(kinematics.tendons_to_config([rest, rest - 0.005, rest], g.d).theta))
+
+
+def _phi_two_tendons(**ctx):
+    from origami_lab import kinematics
+
+    g = _geometry(ctx)
+    lengths = g.rest_length - np.array([0.0, 0.010, 0.010])
+    return float(np.degrees(kinematics.tendons_to_config(lengths, g.d).phi))
+
+
+def _tip_height(**ctx):
+    from origami_lab import kinematics
+
+    g = _geometry(ctx)
+    cfg = kinematics.tendons_to_config(np.full(3, g.rest_length - 0.010), g.d)
+    return float(kinematics.tip_position(cfg, g.n_links)[2]) * 1e3
+
+
+def _rmse(*, tracked, reconstructed, **_):
+    diff = np.asarray(reconstructed, dtype=float) - np.asarray(tracked, dtype=float)
+    return float(np.sqrt(np.mean(diff**2))) * 1e3
+
+
+def _lag_frames(*, lag, frame_rate, **_):
+    return float(lag) * float(frame_rate)
+
+
+def _counts_over_range(*, chain, tendon, geometry, **_):
+    return float(
+        chain.counts_over(
+            float(tendon.resistance(geometry.min_tendon_length)),
+            float(tendon.resistance(geometry.rest_length)),
+        )
+    )
+
+
+def _reach(ctx):
+    from origami_lab.widgets import reach_interval
+
+    return reach_interval(np.radians(30), np.radians(90), _geometry(ctx))
+
+
+def _largest_delta_l(**ctx):
+    return _reach(ctx)[1] * 1e3
+
+
+def _degrees_in_d_theta(e, _ctx):
+    return e * 180 / np.pi  # θ in degrees where d·θ needs radians
+
+
+def _controller(ctx):
+    from origami_lab.experiments import TendonController
+
+    return ctx.get("controller") or TendonController()
+
+
+def _duty(**ctx):
+    return float(_controller(ctx)([0.15, 0.140, 0.15], [0.15, 0.130, 0.15])[1])
+
+
+def _duty_in_mm(_e, ctx):
+    c = _controller(ctx)
+    return float(c.kp * 10.0 + c.deadband)  # the error in mm with kp per metre
+
+
+_EX63_TARGET, _EX63_BIAS = 0.140, 0.003  # notebook 06, exercise 3 [m]
+
+
+def _settled_true_length(**ctx):
+    """Where the kit's controller leaves a tendon whose estimate reads 3 mm long [mm].
+
+    The loop rests where the controller commands nothing: the middle of that band of true
+    lengths (its half-width is the controller's tolerance).
+    """
+    c = _controller(ctx)
+    true = np.linspace(0.100, 0.150, 50_001)  # candidate true lengths [m], 1 µm apart
+    duty = c(np.stack([true + _EX63_BIAS] * 3, -1), np.full(3, _EX63_TARGET))[:, 0]
+    resting = true[duty == 0]
+    return float(resting.min() + resting.max()) / 2 * 1e3
+
+
+def _target_itself(_e, _ctx):
+    return _EX63_TARGET * 1e3
+
+
+def _mistake(name: str, value, message: str) -> Mistake:
+    return Mistake(name, value, message)
+
+
+_N_RINGS = "N units against N + 1 rings"
+
+EXERCISES: dict[str, Exercise] = {
+    e.id: e
+    for e in (
+        Exercise(
+            "01.1",
+            "the rest height of one unit",
+            "mm",
+            _unit_rest_height,
+            rtol=0.01,
+            hint="Count the rows and the rings that belong to one unit.",
+            mistakes=(
+                _mistake(
+                    _N_RINGS,
+                    _one_ring_off,
+                    "a unit owns one ring; the other is its neighbour's (N units stack "
+                    "N + 1 rings).",
+                ),
+            ),
+        ),
+        Exercise(
+            "01.2",
+            "the fold stroke of the 5-unit tube",
+            "mm",
+            _fold_stroke,
+            rtol=0.01,
+            hint="Rest height minus the height once the rings touch.",
+            mistakes=(
+                _mistake(
+                    _N_RINGS,
+                    _one_ring_off,
+                    "the compressed tube is a stack of rings: count them, N units have "
+                    "N + 1 rings.",
+                ),
+                _mistake(
+                    "the rest height",
+                    lambda _e, _c: _pattern().rest_height * 1e3,
+                    "that is how tall the tube stands; the rings are still there once it "
+                    "is compressed.",
+                ),
+                _mistake(
+                    "the rig's travel",
+                    lambda _e, c: _geometry(c).stroke * 1e3,
+                    "that is the rig's travel, set by its end-stops (`geometry.stroke`); "
+                    "the question asks how far the origami itself folds.",
+                ),
+            ),
+        ),
+        Exercise(
+            "01.3",
+            "a2 for a1 = 40 mm, a3 = 20 mm",
+            "mm",
+            _a2_required,
+            rtol=1e-3,
+            hint="Walk along the mid-level crease above one corner.",
+            mistakes=(
+                _mistake(
+                    "a difference for a sum",
+                    lambda _e, _c: (_EX3_A1 - _EX3_A3) * 1e3,
+                    "the mid-level crease is longer than a long face, not shorter.",
+                ),
+                _mistake(
+                    "a whole face too many",
+                    lambda _e, _c: (2 * _EX3_A1 + _EX3_A3) * 1e3,
+                    "the crease above a corner spans half of each neighbouring face.",
+                ),
+            ),
+            accepts=_a2_builds,
+        ),
+        Exercise(
+            "02.2",
+            "the power in the thread",
+            "W",
+            _thread_power,
+            hint="The thread and R4 are in series across V_in.",
+            mistakes=(
+                _mistake(
+                    "a power per arm",
+                    _arm_power,
+                    "that is the whole arm, the thread and R4 together; the question asks "
+                    "for the thread alone (P = I²·Rx).",
+                ),
+                _mistake(
+                    "a power per bridge",
+                    _bridge_power,
+                    "that is the whole bridge, both dividers; the question asks for the "
+                    "thread alone.",
+                ),
+            ),
+        ),
+        Exercise(
+            "02.3",
+            "the Uno's counts over 9.5–10.5 Ω",
+            "",
+            _uno_counts,
+            atol=1,
+            rtol=0,
+            hint="Compute V_B at both ends of the range; one count is 5 V / 1024.",
+            mistakes=(
+                _mistake(
+                    "volts for counts",
+                    _volts_not_counts(1.0),
+                    "that is the change of V_B in volts; divide by the size of one count.",
+                ),
+                _mistake(
+                    "millivolts for counts",
+                    _volts_not_counts(1e3),
+                    "that is the change of V_B in mV; divide by the size of one count.",
+                ),
+            ),
+        ),
+        Exercise(
+            "02.1",
+            "the most sensitive R4",
+            "Ω",
+            _best_r4,
+            rtol=0.03,
+            hint="Set the derivative of dV_out/dRx with respect to R4 to zero.",
+        ),
+        Exercise(
+            "02.4",
+            "the amplified counts over 9.5–10.5 Ω",
+            "",
+            _amplified_counts,
+            rtol=0.05,
+            hint="The amplifier multiplies V_out before the ADC reads it.",
+            mistakes=(
+                _mistake(
+                    "the gain left out",
+                    _the_uno_alone,
+                    "that is the Uno alone; the amplifier multiplies V_out by its gain.",
+                ),
+            ),
+        ),
+        Exercise(
+            "03.1",
+            "the resistance of 12 cm of free thread",
+            "Ω",
+            _free_thread_12cm,
+            rtol=0.01,
+            hint="The free thread has no lead resistance: R grows in proportion to l.",
+            mistakes=(
+                _mistake(
+                    "cm for m",
+                    _scaled(100.0),
+                    "ρ/A is in Ω per metre: the length goes in in metres.",
+                ),
+                _mistake(
+                    "mm for m",
+                    _scaled(1000.0),
+                    "ρ/A is in Ω per metre: the length goes in in metres.",
+                ),
+            ),
+        ),
+        Exercise(
+            "03.2",
+            "the shortening for a 0.1 Ω drop",
+            "mm",
+            _shortening,
+            rtol=0.03,
+            hint="Evaluate the map at R0 and at R0 − 0.1 Ω.",
+            needs=("length_map",),
+        ),
+        Exercise(
+            "03.3",
+            "the gain at the cutoff",
+            "",
+            _gain_at_cutoff,
+            rtol=0.01,
+            hint="Read the magnitude plot at f_c, then turn decibels into a fraction "
+            "of the amplitude.",
+            mistakes=(
+                _mistake(
+                    "one pass for two",
+                    _one_pass,
+                    "that is one pass of the Butterworth design; each filter applies it twice.",
+                ),
+                _mistake(
+                    "decibels for a fraction",
+                    lambda e, _c: 20 * np.log10(e),
+                    "that is the gain in dB; the question asks for the fraction of the amplitude.",
+                ),
+                _mistake(
+                    "power for amplitude",
+                    _squared,
+                    "that is the fraction of the power; the question asks for the amplitude.",
+                ),
+            ),
+            needs=("fc", "fs"),
+        ),
+        Exercise(
+            "04.1",
+            "the bending angle θ",
+            "deg",
+            _theta_one_tendon,
+            hint="Only one tendon moved: what does the square root in eq. (3) become?",
+        ),
+        Exercise(
+            "04.2",
+            "the bending direction φ",
+            "deg",
+            _phi_two_tendons,
+            atol=1.0,
+            rtol=0,
+            hint="The tube bends toward its shortened side; tendons 2 and 3 sit at 210° and 330°.",
+        ),
+        Exercise(
+            "04.3",
+            "the tip height",
+            "mm",
+            _tip_height,
+            rtol=0.005,
+            hint="Equal tendons: what is θ, and what is L?",
+            mistakes=(
+                _mistake(
+                    "the rest length",
+                    lambda _e, c: _geometry(c).rest_length * 1e3,
+                    "that is the tube at rest; all three tendons were pulled in.",
+                ),
+            ),
+        ),
+        Exercise(
+            "05.1",
+            "the Fig. 5A length RMSE",
+            "mm",
+            _rmse,
+            hint="Square the differences, take the mean, then the square root.",
+            mistakes=(
+                _mistake(
+                    "no square root",
+                    _squared,
+                    "that is the mean of the squares (mm²); take its square root.",
+                ),
+            ),
+            needs=("tracked", "reconstructed"),
+        ),
+        Exercise(
+            "05.2",
+            "the motion-capture clock offset in frames",
+            "frames",
+            _lag_frames,
+            atol=2.5,
+            rtol=0,
+            hint="compare_with_take returns the offset in seconds.",
+            mistakes=(
+                _mistake(
+                    "seconds for frames",
+                    lambda _e, c: float(c["lag"]),
+                    "that is the offset in seconds; the question asks for frames.",
+                ),
+            ),
+            needs=("lag", "frame_rate"),
+        ),
+        Exercise(
+            "05.3",
+            "the Uno's counts over tendon 2's range",
+            "",
+            _counts_over_range,
+            rtol=0.05,
+            hint="bridge.ReadoutChain has a method for exactly this.",
+            mistakes=(
+                _mistake(
+                    "the paper's 9.5–10.5 Ω",
+                    _the_uno_alone,
+                    "that is the paper's 1 Ω range of lab 2; this rig's tendon 2 spans "
+                    "another range over its working lengths.",
+                ),
+            ),
+            needs=("chain", "tendon", "geometry"),
+        ),
+        Exercise(
+            "06.1",
+            "the largest ΔL that reaches θ = 30° at φ = 90°",
+            "mm",
+            _largest_delta_l,
+            atol=0.2,
+            hint="The tendons on the outside of the bend may not get longer than at rest.",
+            mistakes=(
+                _mistake(
+                    "degrees for radians",
+                    _degrees_in_d_theta,
+                    "θ goes into d·θ in radians.",
+                ),
+                _mistake(
+                    "the smallest ΔL",
+                    lambda _e, c: _reach(c)[0] * 1e3,
+                    "that is the other end of the interval, set by the travel of the "
+                    "tendon inside the bend; the question asks for the largest.",
+                ),
+            ),
+        ),
+        Exercise(
+            "06.2",
+            "the duty of motor 2",
+            "",
+            _duty,
+            atol=0.005,
+            hint="u = kp·(estimate − target) + u0·sign(estimate − target).",
+            mistakes=(
+                _mistake(
+                    "mm for m",
+                    _duty_in_mm,
+                    "kp is per metre: put the error in in metres.",
+                ),
+                _mistake(
+                    "mm for m",
+                    lambda _e, _c: 1.0,
+                    "a duty of 1 is the clip; kp is per metre: put the error in in metres.",
+                ),
+                _mistake(
+                    "the deadband left out",
+                    lambda e, c: e - _controller(c).deadband,
+                    "the deadband duty u0 adds to the proportional term.",
+                ),
+            ),
+        ),
+        Exercise(
+            "06.3",
+            "the true length of tendon 1",
+            "mm",
+            _settled_true_length,
+            rtol=0.0,
+            atol=0.3,
+            hint="What does the loop drive to the target: the true length or the estimate?",
+            mistakes=(
+                _mistake(
+                    "the target",
+                    _target_itself,
+                    "the loop drives the estimate to the target, not the true length.",
+                ),
+                _mistake(
+                    "a sign",
+                    lambda _e, _c: (_EX63_TARGET + _EX63_BIAS) * 1e3,
+                    "the estimate reads long, so the real tendon is shorter than the estimate.",
+                ),
+            ),
+        ),
+    )
+}
+
+
+def check(exercise_id: str, answer, **context) -> Result:
+    """Check a student's ``answer`` to exercise ``exercise_id`` (e.g. ``"02.1"``).
+
+    Parameters
+    ----------
+    exercise_id : str
+        A key of :data:`EXERCISES`.
+    answer : number, array or None
+        The student's value in the unit the question asks for; ``None`` = not answered.
+    **context
+        The notebook's own objects the exercise needs (``Exercise.needs``), e.g.
+        ``length_map=m2``.
+    """
+    try:
+        ex = EXERCISES[exercise_id]
+    except KeyError:
+        raise KeyError(
+            f"no exercise {exercise_id!r}; the exercises are {', '.join(sorted(EXERCISES))}"
+        ) from None
+    missing = [n for n in ex.needs if n not in context]
+    if missing:
+        raise TypeError(
+            f"exercise {exercise_id} needs the notebook's {', '.join(missing)}: "
+            f"check({exercise_id!r}, answer, {', '.join(f'{n}=...' for n in ex.needs)})"
+        )
+    result = compare(
+        answer,
+        ex.expected(**context),
+        what=ex.what,
+        unit=ex.unit,
+        rtol=ex.rtol,
+        atol=ex.atol,
+        hint=ex.hint,
+        mistakes=ex.mistakes,
+        context=context,
+    )
+    if result and ex.accepts is not None:
+        try:
+            ex.accepts(answer, **context)
+        except ValueError as err:
+            return Result("wrong", f"✗ Not yet: {ex.what} — the library refuses it: {err}")
+    return result
