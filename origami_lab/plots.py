@@ -43,3 +43,20 @@ def draw_manipulator(
         zlabel="z [mm]",
     )
     ax.set_box_aspect((1, 1, 2))
+
+
+def tendon_legend(where, geometry: ManipulatorGeometry | None = None, **kwargs):
+    """Add a legend of the tendon colours to an axis or a figure; returns the legend.
+
+    Each entry names the tendon and its angle from +x (``geometry.tendon_angles``), in
+    the colours :func:`draw_manipulator` draws them in. ``kwargs`` go to ``legend``
+    (``loc``, ``ncol``, ``fontsize`` …).
+    """
+    import matplotlib.lines as mlines
+
+    g = ManipulatorGeometry() if geometry is None else geometry
+    handles = [mlines.Line2D([], [], color=c, lw=2) for c in TENDON_COLOURS]
+    labels = [
+        f"tendon {i + 1} ({np.degrees(beta) % 360:.0f}°)" for i, beta in enumerate(g.tendon_angles)
+    ]
+    return where.legend(handles, labels, **kwargs)

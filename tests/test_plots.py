@@ -27,3 +27,17 @@ def test_draw_manipulator_draws_in_mm():
     spine = ax.lines[0].get_data_3d()
     assert max(spine[2]) == 170.0
     plt.close(fig)
+
+
+def test_tendon_legend_names_each_tendon_in_its_drawn_colour():
+    from origami_lab.plots import TENDON_COLOURS, tendon_legend
+
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    draw_manipulator(ax, kinematics.Config(0.15, 1.0, 0.3))
+    legend = tendon_legend(ax)
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert labels == ["tendon 1 (90°)", "tendon 2 (210°)", "tendon 3 (330°)"]
+    drawn = [line.get_color() for line in ax.lines if line.get_color() in TENDON_COLOURS]
+    assert [h.get_color() for h in legend.legend_handles] == drawn[:3]
+    plt.close(fig)
