@@ -1,0 +1,164 @@
+"""The course with nbgrader itself: student versions, and the scores autograde gives them.
+
+The repository's notebooks are the instructor source. Three submissions of every lab go
+through ``nbgrader generate_assignment`` and ``nbgrader autograde`` with the course's own
+``course/nbgrader_config.py``: the instructor source itself (full marks), the untouched
+student version (zero), and the source with one known wrong answer (exactly that
+exercise's points off).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+from conftest import require
+
+ROOT = Path(__file__).parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+ASSIGNMENT = "labs"
+WRONG_NOTEBOOK = "02_bridge_design"
+WRONG_CELL = "ex02_2"  # the power in the thread …
+WRONG_ANSWER = "answer = 2.5  # the whole bridge's power"  # … answered per bridge
+
+
+def _grade_cells(nb):
+    return [c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade")]
+
+
+def test_every_exercise_is_marked_for_nbgrader():
+    """Each notebook's checks are locked grade cells after their solution cell, with points."""
+    for path in NOTEBOOKS:
+        nb = nbformat.read(path, as_version=4)
+        ids = [c.metadata["nbgrader"]["grade_id"] for c in nb.cells if "nbgrader" in c.metadata]
+        assert len(ids) == len(set(ids)), f"{path.name}: grade_ids repeat: {ids}"
+        grades = _grade_cells(nb)
+        assert grades, f"{path.name} has no graded exercise"
+        for c in grades:
+            meta = c.metadata["nbgrader"]
+            assert meta["locked"] and meta["points"] > 0 and meta["schema_version"] == 3
+            assert "### BEGIN HIDDEN TESTS" in c.source, f"{path.name} {meta['grade_id']}"
+        for c in nb.cells:
+            meta = c.metadata.get("nbgrader", {})
+            if meta.get("solution"):
+                assert "### BEGIN SOLUTION" in c.source and "answer =" in c.source
+
+
+def _nbgrader(root: Path, *args: str) -> None:
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"  # alembic
+    env["PYTHONPATH"] = f"{ROOT}{os.pathsep}{env.get('PYTHONPATH', '')}"  # the kernels' kit
+    env["ORIGAMI_LAB_UNDER_TEST"] = "1"  # the mock as fast as it is read, nothing waits
+    proc = subprocess.run(
+        [sys.executable, "-m", "nbgrader", *args, "--force"],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, f"nbgrader {' '.join(args)} failed:\n{proc.stderr[-4000:]}"
+
+
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
+    """A course directory, its student versions, and the three submissions autograded."""
+    require(importlib.util.find_spec("nbgrader") is not None, "needs nbgrader (.[course])")
+    root = tmp_path_factory.mktemp("course")
+    shutil.copy(ROOT / "course" / "nbgrader_config.py", root)
+    source = root / "source" / ASSIGNMENT
+    source.mkdir(parents=True)
+    for p in NOTEBOOKS:
+        shutil.copy(p, source)
+    _nbgrader(root, "generate_assignment", ASSIGNMENT)
+
+    def submit(student: str, folder: Path, names=None) -> Path:
+        dest = root / "submitted" / student / ASSIGNMENT
+        dest.mkdir(parents=True)
+        for p in sorted(folder.glob("*.ipynb")):
+            if names is None or p.stem in names:
+                shutil.copy(p, dest)
+        return dest
+
+    submit("instructor", source)
+    submit("untouched", root / "release" / ASSIGNMENT)
+    wrong = submit("one_wrong", source, names={WRONG_NOTEBOOK})
+    nb = nbformat.read(wrong / f"{WRONG_NOTEBOOK}.ipynb", as_version=4)
+    (cell,) = [c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == WRONG_CELL]
+    cell.source = f"# your value in W\n{WRONG_ANSWER}"
+    nbformat.write(nb, wrong / f"{WRONG_NOTEBOOK}.ipynb")
+    _nbgrader(root, "autograde", ASSIGNMENT)
+
+    from nbgrader.api import Gradebook
+
+    scores = {}
+    with Gradebook(f"sqlite:///{root / 'gradebook.db'}") as gb:
+        for student in ("instructor", "untouched", "one_wrong"):
+            sub = gb.find_submission(ASSIGNMENT, student)
+            for nb_sub in sub.notebooks:
+                scores[student, nb_sub.name] = (nb_sub.score, nb_sub.max_score)
+    return root, scores
+
+
+def _points(name: str) -> float:
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
+    return sum(c.metadata["nbgrader"]["points"] for c in _grade_cells(nb))
+
+
+@pytest.mark.slow
+def test_student_versions_hold_no_solution_and_no_hidden_check(graded):
+    root, _ = graded
+    for p in NOTEBOOKS:
+        student = nbformat.read(root / "release" / ASSIGNMENT / p.name, as_version=4)
+        text = "\n".join(c.source for c in student.cells)
+        assert "BEGIN SOLUTION" not in text and "BEGIN HIDDEN TESTS" not in text, p.name
+        assert "assert result" not in text, p.name
+        answers = [c.source for c in student.cells if "YOUR ANSWER HERE" in c.source]
+        assert answers and all("answer = None" in a for a in answers), p.name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_autograde_gives_the_source_full_marks_and_the_untouched_version_zero(graded, path):
+    root, scores = graded
+    total = _points(path.stem)
+    assert scores["instructor", path.stem] == (total, total)
+    assert scores["untouched", path.stem] == (0.0, total)
+    # The untouched version runs top to bottom: only the restored hidden checks fail.
+    nb = nbformat.read(root / "autograded" / "untouched" / ASSIGNMENT / path.name, as_version=4)
+    failing = [
+        c.metadata.get("nbgrader", {}).get("grade_id", f"cell {i}")
+        for i, c in enumerate(nb.cells)
+        if any(o.output_type == "error" for o in c.get("outputs", []))
+    ]
+    assert sorted(failing) == sorted(
+        c.metadata["nbgrader"]["grade_id"] for c in _grade_cells(nb)
+    ), f"{path.name}: errors outside the graded checks: {failing}"
+
+
+@pytest.mark.slow
+def test_one_wrong_answer_costs_exactly_its_points_and_names_the_mistake(graded):
+    root, scores = graded
+    nb = nbformat.read(ROOT / "notebooks" / f"{WRONG_NOTEBOOK}.ipynb", as_version=4)
+    (check_cell,) = [
+        c for c in _grade_cells(nb) if c.metadata["nbgrader"]["grade_id"] == WRONG_CELL + "_check"
+    ]
+    points = check_cell.metadata["nbgrader"]["points"]
+    total = _points(WRONG_NOTEBOOK)
+    assert scores["one_wrong", WRONG_NOTEBOOK] == (total - points, total)
+    graded_nb = nbformat.read(
+        root / "autograded" / "one_wrong" / ASSIGNMENT / f"{WRONG_NOTEBOOK}.ipynb", as_version=4
+    )
+    (cell,) = [
+        c
+        for c in graded_nb.cells
+        if c.metadata.get("nbgrader", {}).get("grade_id") == WRONG_CELL + "_check"
+    ]
+    errors = [o for o in cell.outputs if o.output_type == "error"]
+    assert errors and "a power per bridge" in errors[0].evalue
