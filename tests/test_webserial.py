@@ -120,11 +120,11 @@ def bridge():
     b.close()
 
 
-def make_board(baudrate=115200, **kw):
+def make_board(baudrate=115200, url="sim://?seed=1", **kw):
     require_tool(*SIM_TOOLS)
     from origami_lab.rig.webserial_fake import FakeBoard
 
-    return FakeBoard("sim://?seed=1", baudrate=baudrate, **kw)
+    return FakeBoard(url, baudrate=baudrate, **kw)
 
 
 @pytest.fixture
@@ -365,3 +365,32 @@ def test_buffers_are_bounded(open_page, board):
         ser.close()
     finally:
         b.close()
+
+
+@pytest.mark.tool
+def test_flashing_through_the_page_into_the_simulated_optiboot(bridge, open_page):
+    from intelhex import IntelHex
+
+    from origami_lab import flash
+    from origami_lab.rig import sim
+
+    board = make_board(url="sim://?seed=1&bootloader=1&app=erased")
+    try:
+        page = open_page(bridge, board)
+        page.page.click("#connect")
+        bridge.wait_for_board(10)
+        hex_path = sim.build_firmware(115200).with_suffix(".hex")
+        report = flash.flash_firmware(
+            f"webserial://?bridge={bridge.port}", via="builtin", hex_path=hex_path, progress=False
+        )
+        ih = IntelHex(str(hex_path))
+        image = bytes(ih.tobinarray(start=0, size=ih.maxaddr() + 1))
+        assert report.bytes_written == len(image) and report.pages == -(-len(image) // 128)
+        assert board.ser.harness.read_flash(0, len(image)) == image  # read back from the chip
+        # the new firmware boots (Optiboot's watchdog reset) and answers through the page
+        with rig.open_rig(f"webserial://?bridge={bridge.port}", timeout=10) as r:
+            assert r.hello["firmware"] == "origami_rig"
+            r.start_stream(100)
+            assert len(r.read_for(0.5)) > 20
+    finally:
+        board.close()
