@@ -17,7 +17,8 @@ Two departures from the paper's text, both exact rewrites:
   ``Σ_{j=1}^{n} cos((2j−1)a) = sin(2na)/(2 sin a)`` with ``a = θ/(2n)``, so the tip is
   ``(L/n)·(sin(θ/2)/sin(θ/2n))·(cos φ sin(θ/2), sin φ sin(θ/2), cos(θ/2))``: the chord
   direction of the arc. :func:`tip_position_sum` keeps the literal sum for teaching and
-  testing. As θ → 0 the ratio tends to n and the tube is straight, never NaN.
+  testing. As θ → 0 the ratio tends to n and the tube is straight, never NaN. The ratio is
+  evaluated as ``n·sinc(θ/2)/sinc(θ/2n)``, to a few ulp for any n (10⁶ links included).
 
 The paper writes the link length as (L + ΔL)/n with L the rest length and ΔL its change;
 here ``Config.L`` is the current length (the mean of the tendons), i.e. the paper's L + ΔL.
@@ -167,11 +168,17 @@ def config_to_tendons(cfg: Config, d: float) -> np.ndarray:
 
 
 def _sin_ratio(k, a):
-    """``sin(k·a)/sin(a)``, finite as a → 0 (where it tends to k)."""
-    small = np.abs(a) < 1e-4
-    safe_a = np.where(small, 1.0, a)
-    series = k * (1.0 - (k * k - 1.0) * a * a / 6.0)
-    return np.where(small, series, np.sin(k * safe_a) / np.sin(safe_a))
+    """``sin(k·a)/sin(a)`` [1], accurate to a few ulp, and k (its limit) at a = 0.
+
+    Written as ``k·sinc(k·a)/sinc(a)``, an exact identity, so that the only series is the
+    one inside :func:`_sinc`, chosen on the size of each sinc's own argument (k·a and a
+    separately). A series chosen on ``a`` alone, as before, is wrong when k is large:
+    with a = θ/(2n) small but k·a = θ/2 of order one, ``k(1 − (k² − 1)a²/6)`` misses the
+    O((ka)⁴) terms, 6.6e-4 m at n = 10⁴ links and θ = 1.9 (issue 11, item 11).
+    Valid for |a| < π (the ratio's poles are at a = ±π); callers pass a = θ/(2n).
+    """
+    a = np.asarray(a, dtype=float)
+    return k * _sinc(k * a) / _sinc(a)
 
 
 def tip_position(cfg: Config, n_links: int) -> np.ndarray:
@@ -230,9 +237,23 @@ def arc_tip_position(cfg: Config) -> np.ndarray:
     return np.stack([s * np.cos(phi), s * np.sin(phi), chord * np.cos(half)], axis=-1)
 
 
+#: Below this |x|, sinc uses its series 1 − x²/6. The first omitted term bounds the
+#: truncation error: |sinc(x) − (1 − x²/6)| ≤ x⁴/120 < 1.2e-18, under a tenth of an ulp of
+#: sinc(x) ≈ 1 (ulp 2.2e-16). Above it, sin(x)/x has no cancellation and is within
+#: about 1 ulp (sin is correctly rounded to within an ulp, and so is the division).
+_SINC_SERIES_BELOW = 1e-4
+
+
 def _sinc(x):
-    """sin(x)/x with its limit 1 at 0 (numpy's sinc is normalized by π)."""
-    return np.sinc(np.asarray(x) / np.pi)
+    """sin(x)/x [1] with its limit 1 at 0 (numpy's sinc is normalized by π).
+
+    The series is chosen on the size of x itself; see ``_SINC_SERIES_BELOW`` for the
+    truncation error's bound.
+    """
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SINC_SERIES_BELOW
+    safe = np.where(small, 1.0, x)
+    return np.where(small, 1.0 - x * x / 6.0, np.sin(safe) / safe)
 
 
 def backbone(cfg: Config, n_links: int) -> np.ndarray:

@@ -177,3 +177,62 @@ def test_sample_workspace_is_repeatable_and_reachable():
 def test_bad_input_gives_a_clear_error(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+# Many links: the closed forms must hold however small θ/(2n) is (issue 11, item 11).
+many_links_config = st.tuples(
+    st.floats(0.05, 0.30), st.floats(-np.pi, np.pi), st.floats(0.0, np.pi)
+)
+
+
+@settings(max_examples=200)
+@given(many_links_config, st.integers(1, 20_000))
+def test_closed_form_equals_the_papers_sum_for_many_links(c, n):
+    cfg = k.Config(*c)
+    np.testing.assert_allclose(k.tip_position(cfg, n), k.tip_position_sum(cfg, n), atol=1e-13)
+
+
+def _literal_backbone_origins(cfg, n):
+    """Origins of the n-link backbone as a running sum of the links of eq. (2)."""
+    j = np.arange(1, n + 1)
+    angle = (2 * j - 1) * cfg.theta / (2 * n)
+    links = (cfg.L / n) * np.stack(
+        [np.cos(cfg.phi) * np.sin(angle), np.sin(cfg.phi) * np.sin(angle), np.cos(angle)], axis=-1
+    )
+    return np.concatenate([np.zeros((1, 3)), np.cumsum(links, axis=0)])
+
+
+@pytest.mark.parametrize(("theta", "n"), [(1.9, 10_000), (0.8, 4000), (3.0, 30_000), (1e-3, 20)])
+def test_backbone_origins_equal_the_running_sum_of_links(theta, n):
+    cfg = k.Config(0.1, 0.3, theta)
+    frames = k.backbone(cfg, n)
+    np.testing.assert_allclose(frames[:, :3, 3], _literal_backbone_origins(cfg, n), atol=1e-13)
+    np.testing.assert_allclose(frames[-1, :3, 3], k.tip_position(cfg, n), atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        k.Config(0.1, 0.3, 1.9),
+        k.Config(0.17, -2.0, 0.8),
+        k.Config(0.2, 1.0, 3.1),
+        k.Config(0.15, 0.5, 1e-3),
+    ],
+)
+def test_n_link_tip_converges_to_the_arc_up_to_a_million_links(cfg):
+    L, phi, theta = cfg
+    # The constant-curvature arc in closed form: centre of curvature at radius L/θ, with
+    # 1 − cos θ written 2 sin²(θ/2) so that a slight bend loses no digits to cancellation.
+    r = L / theta
+    radial = r * 2 * np.sin(theta / 2) ** 2
+    arc = np.array([radial * np.cos(phi), radial * np.sin(phi), r * np.sin(theta)])
+    # The n-link tip is the arc's chord scaled by x/sin x, x = θ/(2n) (see the module
+    # docstring), so its distance to the arc is |arc|·(x/sin x − 1), which lies between
+    # |arc|·x²/6 and |arc|·(x²/6 + x⁴/30) for 0 < x ≤ π/2; plus a few rounding errors of L.
+    rounding = 8 * np.finfo(float).eps * L
+    for n in [1, 2, 10, 100, 1000, 4000, 10_000, 100_000, 1_000_000]:
+        x = theta / (2 * n)
+        err = np.linalg.norm(k.tip_position(cfg, n) - arc)
+        low = np.linalg.norm(arc) * x * x / 6
+        high = np.linalg.norm(arc) * (x * x / 6 + x**4 / 30)
+        assert low - rounding <= err <= high + rounding, (n, err, low, high)
