@@ -12,6 +12,7 @@ import re
 
 import numpy as np
 import pytest
+import tornado.httpclient
 import tornado.websocket
 import umsgpack
 from hypothesis import assume, given, settings
@@ -20,6 +21,7 @@ from hypothesis import strategies as st
 from origami_lab import kinematics
 from origami_lab.fabrication import YoshimuraPattern
 from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.loopback import KEY_PARAMETER
 from origami_lab.plots import tendon_paths
 from origami_lab.viewer import (
     ManipulatorScene,
@@ -260,7 +262,7 @@ async def _receive(url, n_messages, timeout=10.0):
 
 
 def receive(viewer, n_messages):
-    return asyncio.run(_receive(viewer.url.replace("http", "ws") + "ws", n_messages))
+    return asyncio.run(_receive(viewer._server.socket_url, n_messages))
 
 
 def decode(messages):
@@ -309,7 +311,7 @@ def test_new_client_gets_the_scene_then_only_transforms(viewer):
 
 def test_updates_send_one_frame_each_and_no_geometry(viewer):
     async def run():
-        ws = await tornado.websocket.websocket_connect(viewer.url.replace("http", "ws") + "ws")
+        ws = await tornado.websocket.websocket_connect(viewer._server.socket_url)
         n_static = len(viewer.scene.static_commands())
         for _ in range(n_static + 2):  # the replay
             await asyncio.wait_for(ws.read_message(), 10)
@@ -324,6 +326,91 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
 
     got = asyncio.run(run())
     assert all(isinstance(m, bytes) and m.startswith(FRAME_MAGIC) for m in got)
+
+
+async def _handshake(url, headers):
+    """Open a websocket with these request headers: "open", or the HTTP status refused."""
+    request = tornado.httpclient.HTTPRequest(url, headers=headers)
+    try:
+        ws = await tornado.websocket.websocket_connect(request)
+    except tornado.httpclient.HTTPClientError as err:
+        return err.code
+    await asyncio.wait_for(ws.read_message(), 10)  # the replay starts: it is really open
+    await _close(ws)
+    return "open"
+
+
+def handshake(viewer, headers, key=...):
+    url = viewer._server.socket_url if key is ... else viewer._server.socket_url.split("?")[0]
+    if key is not ... and key is not None:
+        url += f"?{KEY_PARAMETER}={key}"
+    return asyncio.run(_handshake(url, headers))
+
+
+def test_page_carries_a_per_server_key_that_the_websocket_needs(viewer):
+    import urllib.request
+
+    with urllib.request.urlopen(viewer.url, timeout=5) as response:
+        page = response.read().decode()
+    key = re.search(r'const ORIGAMI_KEY = "([A-Za-z0-9_-]+)";', page).group(1)
+    assert len(key) >= 40 and viewer._server.socket_url.endswith(f"?{KEY_PARAMETER}={key}")
+    with ManipulatorViewer() as other:
+        assert other._server.socket_url.split("=")[-1] != key  # drawn per server
+    own = {"Origin": f"http://127.0.0.1:{viewer.port}"}
+    assert handshake(viewer, own, key) == "open"
+    assert handshake(viewer, own, key=None) == 403  # missing
+    assert handshake(viewer, own, key=key[:-1] + ("A" if key[-1] != "A" else "B")) == 403
+    assert handshake(viewer, own, key="") == 403
+    assert viewer.n_clients == 0
+
+
+@pytest.mark.parametrize(
+    "origin",
+    ["https://evil.example", "http://127.0.0.1:1", "null", "http://localhost.evil.example"],
+)
+def test_websocket_refuses_a_foreign_origin_even_with_the_key(viewer, origin, caplog):
+    assert handshake(viewer, {"Origin": origin}) == 403
+    assert viewer.n_clients == 0
+    # Answered, not raised: a probing page writes no warnings into the notebook.
+    assert not [r for r in caplog.records if r.name.startswith("tornado")]
+
+
+def test_websocket_and_page_refuse_a_rebound_host(viewer):
+    # DNS rebinding: evil.example resolves to 127.0.0.1, so the browser thinks the page
+    # and the socket are evil.example's own (Origin equals Host) and could read the key.
+    rebound = f"evil.example:{viewer.port}"
+    assert handshake(viewer, {"Host": rebound, "Origin": f"http://{rebound}"}) == 403
+
+    async def fetch_page():
+        request = tornado.httpclient.HTTPRequest(viewer.url, headers={"Host": rebound})
+        try:
+            await tornado.httpclient.AsyncHTTPClient().fetch(request)
+        except tornado.httpclient.HTTPClientError as err:
+            return err.code, err.response.body.decode()
+        return 200, ""
+
+    code, why = asyncio.run(fetch_page())
+    assert code == 403 and "DNS rebinding" in why and f"{rebound!r}" in why
+
+
+@pytest.mark.parametrize(
+    ("host", "origin"),
+    [
+        ("{loopback}", None),  # a script, not a page: the key is enough
+        ("{loopback}", "http://{loopback}"),  # the page itself, or a local Jupyter's IFrame
+        ("localhost:{port}", "http://localhost:{port}"),
+        # through jupyter-server-proxy: the browser's own Host and Origin, forwarded
+        ("127.0.0.1:8888", "http://127.0.0.1:8888"),
+        ("hub.example.org", "https://hub.example.org"),
+        ("hub.example.org:8000", "http://hub.example.org:8000"),
+    ],
+)
+def test_websocket_accepts_its_page_directly_and_through_a_proxy(viewer, host, origin):
+    fill = {"loopback": f"127.0.0.1:{viewer.port}", "port": viewer.port}
+    headers = {"Host": host.format(**fill)}
+    if origin is not None:
+        headers["Origin"] = origin.format(**fill)
+    assert handshake(viewer, headers) == "open"
 
 
 def test_viewer_shows_inline_iframe_at_the_proxy_url(viewer, monkeypatch):

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from conftest import require, require_tool
 
-from origami_lab import kinematics
+from origami_lab import kinematics, loopback
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.viewer import ManipulatorViewer, export_html
 from origami_lab.viewer.headless import CHROMIUM_ARGS
@@ -238,9 +238,44 @@ def jupyter_server(tmp_path):
         log.close()
 
 
+def test_a_page_of_another_origin_cannot_watch(page):
+    """A page the student visits (here, another server's, on another port) can neither
+    read the viewer's page, and so its key, nor open the websocket, key or no key."""
+    with ManipulatorViewer() as viewer, ManipulatorViewer() as elsewhere:
+        page.goto(elsewhere.url)
+        wait_frames(page, 0)
+        outcome = page.evaluate(
+            """async (target) => {
+                const tryOpen = (url) => new Promise(done => {
+                    const ws = new WebSocket(url);
+                    ws.onopen = () => { ws.close(); done("open"); };
+                    ws.onerror = () => done("refused");
+                });
+                let read;
+                try { await (await fetch(target.page)).text(); read = "read"; }
+                catch (e) { read = "blocked"; }
+                return {read, withKey: await tryOpen(target.socket),
+                        withoutKey: await tryOpen(target.socket.split("?")[0])};
+            }""",
+            {"page": viewer.url, "socket": viewer._server.socket_url},
+        )
+        assert outcome == {"read": "blocked", "withKey": "refused", "withoutKey": "refused"}
+        assert viewer.n_clients == 0
+
+
 def test_page_through_jupyter_server_proxy(page, jupyter_server, monkeypatch):
     base, token = jupyter_server
     monkeypatch.setenv("JUPYTERHUB_SERVICE_PREFIX", HUB_PREFIX)  # what a hub's kernel sees
+    # Record the headers the viewer's guard sees: jupyter-server-proxy forwards the
+    # browser's own Host and Origin (the Jupyter server's, not the viewer's port).
+    seen = []
+    real_refusal = loopback.request_refusal
+
+    def recording_refusal(host, origin, port):
+        seen.append((host, origin))
+        return real_refusal(host, origin, port)
+
+    monkeypatch.setattr(loopback, "request_refusal", recording_refusal)
     with ManipulatorViewer() as viewer:
         assert viewer.display_url == f"{HUB_PREFIX}proxy/{viewer.port}/"
         origin = base[: -len(HUB_PREFIX)]
@@ -249,6 +284,10 @@ def test_page_through_jupyter_server_proxy(page, jupyter_server, monkeypatch):
         # The websocket kept the prefix (meshcat's stock page would dial the host root).
         ws_url = page.evaluate("origamiSocketUrl()")
         assert ws_url.startswith(origin.replace("http", "ws") + f"{HUB_PREFIX}proxy/")
+        # Jupyter's token and the viewer's key both travel in the query.
+        assert f"token={token}" in ws_url and "origami_key=" in ws_url
+        jupyter_host = origin.removeprefix("http://")
+        assert (jupyter_host, origin) in seen  # the websocket's handshake, as forwarded
 
 
 def test_exported_html_plays_from_file(page, tmp_path):

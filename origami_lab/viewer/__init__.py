@@ -13,6 +13,10 @@ Three settings, one scene (:class:`~origami_lab.viewer.scene.ManipulatorScene`):
 (c) **no server** — :func:`export_html` writes one self-contained file that plays a
     recorded path from ``file://``.
 
+Any page the student visits could dial the loopback websocket, so the server refuses a
+foreign Origin, a DNS-rebound Host, and a websocket without the random key that only its
+own page carries (see :mod:`origami_lab.viewer.server` and :mod:`origami_lab.loopback`).
+
 After the first frame only transforms travel: one websocket message per update carries
 the 4×4 of every moving node (see :mod:`origami_lab.viewer.page`).
 """

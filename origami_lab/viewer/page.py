@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from origami_lab.loopback import KEY_PARAMETER
 from origami_lab.viewer._meshcat import meshcat
 
 FRAME_MAGIC = b"OLF1"
@@ -59,12 +60,26 @@ def render_page(boot: str, *, inline_js: bool, title: str = "origami_lab viewer"
     return html
 
 
-LIVE_BOOT = """
-// The websocket lives next to this page: keeps any proxy prefix and the query (?token=…).
+def live_boot(key: str) -> str:
+    """The live page's client script, holding the server's websocket ``key``.
+
+    The key is what :mod:`origami_lab.loopback` checks: only a page that this server
+    handed out (and a cross-origin page cannot read it) knows it.
+    """
+    if not key.replace("-", "").replace("_", "").isalnum():
+        raise ValueError(f"the websocket key must be URL-safe base64 text, got {key!r}")
+    return _LIVE_BOOT.replace("__KEY__", key, 1).replace("__KEY_PARAMETER__", KEY_PARAMETER, 1)
+
+
+_LIVE_BOOT = """
+const ORIGAMI_KEY = "__KEY__";
+// The websocket lives next to this page: keeps any proxy prefix and the query (?token=…),
+// and presents this server's key (the page is the only place it is written).
 function origamiSocketUrl() {
   const url = new URL("ws", window.location.href);
   url.protocol = window.location.protocol === "https:" ? "wss:" : "ws:";
   url.search = window.location.search;
+  url.searchParams.set("__KEY_PARAMETER__", ORIGAMI_KEY);
   return url.href;
 }
 function origamiConnect() {

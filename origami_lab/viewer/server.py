@@ -6,7 +6,21 @@ bridge does, but with no zmq process) plus our frames of transforms. Each new br
 gets the current scene replayed: every stored command, the layout, the latest frame.
 
 The websocket is read-only — the server never acts on what a page sends — and the
-server listens on 127.0.0.1 only. Frames are "latest wins": a browser that is still
+server listens on 127.0.0.1 only. Loopback is not private from the browser, though: any
+page the student visits may dial ``ws://127.0.0.1:PORT/ws``. So every request is checked
+by :mod:`origami_lab.loopback` (a :class:`~origami_lab.loopback.LoopbackGuard` per server):
+
+* ``Host`` must be a loopback name whenever it names our port (a DNS-rebound name would
+  make a foreign page same-origin with ours); another port or none means the request came
+  through jupyter-server-proxy (``/user/NAME/proxy/PORT/``), which forwards the browser's
+  own Host and Origin after the Jupyter server has authenticated it;
+* ``Origin``, when present, must be the origin the page was reached by (equal to Host);
+* the websocket must present the server's random key (``?origami_key=…``), which only
+  the page this server handed out carries: a cross-origin page cannot read that page.
+
+Refusals are HTTP 403, with the reason logged by tornado. Python clients on this machine
+use :attr:`ViewerServer.socket_url`, which holds the key. The exported HTML (``file://``)
+opens no websocket and needs none of this. Frames are "latest wins": a browser that is still
 receiving one gets the newest when it is done, so a slow client (or a proxy) never
 builds a queue, while scene commands are always delivered, in order.
 
@@ -27,7 +41,8 @@ import tornado.web
 import tornado.websocket
 import umsgpack
 
-from origami_lab.viewer.page import LIVE_BOOT, layout_message, meshcat_js, render_page
+from origami_lab.loopback import KEY_PARAMETER, LoopbackGuard, refuse_unless_allowed
+from origami_lab.viewer.page import layout_message, live_boot, meshcat_js, render_page
 
 LOOPBACK = "127.0.0.1"
 
@@ -46,9 +61,12 @@ class _Client(tornado.websocket.WebSocketHandler):
         self.writing = False
         self.next_frame: bytes | None = None
 
+    def prepare(self) -> None:
+        refuse_unless_allowed(self, self.server._guard, need_key=True)
+
     def check_origin(self, origin: str) -> bool:
-        # Behind jupyter-server-proxy the page's origin is the hub's, not ours; the
-        # socket is read-only and on loopback, so any origin may watch.
+        # prepare() has checked Origin against Host (behind jupyter-server-proxy both are
+        # the hub's), and the key, which tornado's own check cannot know about.
         return True
 
     def open(self) -> None:
@@ -87,9 +105,13 @@ class _Client(tornado.websocket.WebSocketHandler):
 
 
 class _Page(tornado.web.RequestHandler):
-    def initialize(self, body: bytes, content_type: str) -> None:
+    def initialize(self, body: bytes, content_type: str, guard: LoopbackGuard) -> None:
         self.body = body
         self.content_type = content_type
+        self.guard = guard
+
+    def prepare(self) -> None:
+        refuse_unless_allowed(self, self.guard, need_key=False)  # no rebound Host reads the key
 
     def get(self) -> None:
         self.set_header("Content-Type", self.content_type)
@@ -120,6 +142,9 @@ class ViewerServer:
         The port actually bound.
     url : str
         ``http://127.0.0.1:<port>/``, the page.
+    socket_url : str
+        ``ws://127.0.0.1:<port>/ws?origami_key=<key>``: the websocket, with this server's
+        key, for clients on this machine other than the page (tests, benchmarks).
     frames_sent : int
         Frames written to browsers so far (summed over browsers).
     """
@@ -128,7 +153,6 @@ class ViewerServer:
         if isinstance(port, bool) or int(port) != port or not 0 <= port < 65536:
             raise ValueError(f"port must be an integer in [0, 65535] (0: any free), got {port!r}")
         self.frames_sent = 0
-        self._page = render_page(LIVE_BOOT, inline_js=False, title=title).encode("utf-8")
         self._js = meshcat_js()  # here, so a missing bundle raises in the caller's thread
         self._commands: dict[tuple, bytes] = {}
         self._layout: str | None = None
@@ -140,6 +164,10 @@ class ViewerServer:
         sockets = tornado.netutil.bind_sockets(int(port), address=LOOPBACK)
         self.address, self.port = sockets[0].getsockname()[:2]
         self.url = f"http://{LOOPBACK}:{self.port}/"
+        self._guard = LoopbackGuard(self.port)
+        self.socket_url = f"ws://{LOOPBACK}:{self.port}/ws?{KEY_PARAMETER}={self._guard.secret}"
+        boot = live_boot(self._guard.secret)
+        self._page = render_page(boot, inline_js=False, title=title).encode("utf-8")
         self._loop = asyncio.new_event_loop()
         ready = threading.Event()
         self._thread = threading.Thread(
@@ -155,13 +183,18 @@ class ViewerServer:
 
     def _run(self, sockets, ready: threading.Event) -> None:
         asyncio.set_event_loop(self._loop)
+        guard = {"guard": self._guard}
         app = tornado.web.Application(
             [
-                (r"/", _Page, {"body": self._page, "content_type": "text/html; charset=utf-8"}),
+                (
+                    r"/",
+                    _Page,
+                    {"body": self._page, "content_type": "text/html; charset=utf-8", **guard},
+                ),
                 (
                     r"/main\.min\.js",
                     _Page,
-                    {"body": self._js, "content_type": "application/javascript"},
+                    {"body": self._js, "content_type": "application/javascript", **guard},
                 ),
                 (r"/ws", _Client, {"server": self}),
                 (r"/favicon\.ico", _NoContent),
