@@ -18,7 +18,7 @@ by :mod:`origami_lab.loopback` (a :class:`~origami_lab.loopback.LoopbackGuard` p
 * the websocket must present the server's random key (``?origami_key=…``), which only
   the page this server handed out carries: a cross-origin page cannot read that page.
 
-Refusals are HTTP 403, with the reason logged by tornado. Python clients on this machine
+Refusals are HTTP 403 with the reason as text, and log nothing. Python clients on this machine
 use :attr:`ViewerServer.socket_url`, which holds the key. The exported HTML (``file://``)
 opens no websocket and needs none of this. Frames are "latest wins": a browser that is still
 receiving one gets the newest when it is done, so a slow client (or a proxy) never
