@@ -207,3 +207,113 @@ def test_mocap_sees_a_bent_tube_through_its_own_pose_and_the_base_body():
     back = mocap.frame_from_body(take.rigid_bodies["base"]).apply(last.position[-1])
     np.testing.assert_allclose(back, truth.tip[-1], atol=1e-9)
     assert back[1] > 0.01 and abs(back[0]) < 1e-3
+
+
+# ---------------------------------------------------------------- bounded history
+
+
+def _wander(p: Plant, n_steps: int, seed: int = 0):
+    """Step ``p`` through random duties (runs to the stops, reversals, rests) with random
+    step sizes; return every step's (t, lengths) as the plant went through them."""
+    rng = np.random.default_rng(seed)
+    t, lengths = [p.t], [p.lengths]
+    duty = np.zeros(3)
+    for k in range(n_steps):
+        if k % 200 == 0:
+            duty = rng.choice([-1.0, -0.4, 0.0, 0.3, 1.0], 3)
+        p.step(rng.choice([1e-4, 5e-4, 2e-3, 1e-2]), duty)
+        t.append(p.t)
+        lengths.append(p.lengths)
+    return np.array(t), np.array(lengths)
+
+
+def _interp(truth, t):
+    return np.stack([np.interp(t, truth.t, truth.lengths[:, i]) for i in range(3)], -1)
+
+
+def test_history_interpolates_every_step_within_its_tolerance():
+    p = _plant()
+    t, lengths = _wander(p, 20_000)
+    truth = p.truth()
+    # Every step, dropped or kept, is within the tolerance of the kept points' lines.
+    err = np.abs(_interp(truth, t) - lengths).max()
+    assert err <= p.history_tolerance * (1 + 1e-6) + 1e-15
+    assert len(truth.t) < len(t) / 2  # …with fewer points than steps, though it wanders
+    # The tip is not linear in the lengths; a point every history_max_gap keeps its
+    # interpolation close too (consumers such as the demo interpolate truth.tip).
+    _, tip, _ = p.tip_of(lengths)
+    tip_err = max(
+        np.abs(np.interp(t, truth.t, truth.tip[:, i]) - tip[:, i]).max() for i in range(3)
+    )
+    assert tip_err < 3e-6
+    assert np.diff(truth.t).max() > 1.0  # but the rests between the moves cost nothing
+    assert truth.t[0] == 0.0 and truth.t[-1] == p.t  # from the start to now, exactly
+    np.testing.assert_array_equal(truth.lengths[-1], p.lengths)
+    assert np.all(np.diff(truth.t) > 0)
+
+
+def test_a_resting_plant_adds_no_history():
+    p = _plant()
+    for _ in range(50_000):
+        p.step(1e-3, [0.0, 0.0, 0.0])
+    assert len(p.truth().t) == 2  # the start and now: a flat line holds it all
+    p.step(0.2, [1.0, 0.0, 0.0])
+    for _ in range(50_000):
+        p.step(1e-3, [0.0, 0.0, 0.0])  # the motor coasts to a stop, then rests
+    n = p.history_size
+    assert n < 60  # the coast to a stop: some tens of points, none for the rest after it
+    for _ in range(50_000):
+        p.step(1e-3, [0.0, 0.0, 0.0])
+    assert p.history_size == n and p.truth().t[-1] == p.t
+
+
+def test_history_keeps_the_newest_points_up_to_its_cap():
+    p = _plant(seed=2)
+    p.history_points = 500
+    t, lengths = _wander(p, 40_000, seed=2)
+    truth = p.truth()
+    assert 375 <= len(truth.t) <= 500
+    assert truth.t[-1] == p.t and truth.t[0] > 0  # the oldest went first
+    recent = t >= truth.t[0]
+    err = np.abs(_interp(truth, t[recent]) - lengths[recent]).max()
+    assert err <= p.history_tolerance * (1 + 1e-6) + 1e-15
+
+
+def test_mock_history_stays_bounded_over_a_long_run_at_speed_max(monkeypatch):
+    from origami_lab import rig
+    from origami_lab.rig import plant as plant_module
+
+    monkeypatch.setattr(plant_module, "HISTORY_POINTS", 500)  # the mock's plant, opened below
+    with rig.open_rig("mock://?seed=1&speed=max") as r:
+        r.start_stream(50)
+        p = r.serial.plant
+        sizes = []
+        for k in range(30):  # 30 × 10 s of simulated time: move, then rest
+            r.set_motors([0.6, -0.3, 0.0] if k % 2 else [-0.6, 0.3, 0.5])
+            r.read_for(5.0)
+            r.set_motors([0.0, 0.0, 0.0])
+            r.read_for(5.0)
+            sizes.append(p.history_size)
+        truth = p.truth()
+    assert p.t > 299
+    # 5 s of motion cost at most a point per history_max_gap and the transients, the
+    # 5 s of rest nothing: not the thousands of steps of the samples and end-stop looks.
+    assert sizes[0] < 5.0 / p.history_max_gap + 100
+    assert max(sizes) <= 500 and len(truth.t) <= 500  # the cap holds…
+    assert truth.t[0] > 100 and len(truth.t) >= 375  # …by dropping the oldest quarter
+    assert truth.t[-1] == p.t
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"history_tolerance": 0.0}, "history_tolerance must be a length > 0"),
+        ({"history_tolerance": float("nan")}, "history_tolerance"),
+        ({"history_points": 3}, "history_points must be an integer >= 4"),
+        ({"history_points": 10.5}, "history_points"),
+        ({"history_max_gap": -1.0}, "history_max_gap must be a time > 0"),
+    ],
+)
+def test_bad_history_settings_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Plant(**kwargs)

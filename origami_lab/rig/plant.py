@@ -11,8 +11,12 @@ Signal path, one stage per parameter class::
 
 Positive duty *pulls*: motor i winds tendon i onto its pulley and shortens it. The plant
 keeps its truth (tendon lengths over time, configuration, tip) for scoring; the estimator
-must never read it. Everything random comes from one ``numpy.random.Generator`` seeded
-at construction, so a seed and a command sequence give the same numbers.
+must never read it. That history is bounded (see :class:`Plant`): it keeps the points
+that linear interpolation needs to give every step's lengths within
+``history_tolerance`` (a resting or steadily moving tube adds none), and at most
+``history_points`` of them, the newest. Everything random comes from one
+``numpy.random.Generator`` seeded at construction, so a seed and a command sequence give
+the same numbers.
 """
 
 from __future__ import annotations
@@ -191,8 +195,30 @@ class PlantParams:
     sensor: SensorParams = field(default_factory=SensorParams)
 
 
+HISTORY_TOLERANCE = 1e-6
+"""Default :attr:`Plant.history_tolerance` [m]: 1 µm, far below anything the kit
+measures (one ADC count is about 1.9 mm of tendon on the paper's chain and 0.13 mm on the
+amplified one; the trackers' noise is 0.2–0.3 mm)."""
+
+HISTORY_MAX_GAP = 0.01
+"""Default :attr:`Plant.history_max_gap` [s]: while the tube moves, a point every 10 ms
+at least, as dense as the old every-step history at speed=max (about 90 steps/s). The
+tip is not linear in the lengths, and consumers interpolate it too: with 10 ms the
+interpolated tip stays within about 1 µm of the tip at every step (2.4 mm with no gap)."""
+
+HISTORY_POINTS = 2**18
+"""Default :attr:`Plant.history_points`: 262,144 points of 32 bytes, 8 MiB at most.
+A tube in constant motion needs at most 100 points per simulated second (plus its
+transients), so this holds 44 minutes of unbroken motion; one at rest needs none."""
+
+
 class Truth(NamedTuple):
-    """What really happened in the plant, for scoring only."""
+    """What really happened in the plant, for scoring only.
+
+    The points are those the plant's bounded history kept (see :class:`Plant`): linear
+    interpolation between them (``np.interp``) gives the lengths at any step within
+    ``history_tolerance``; the tip and configuration are the body's at those points.
+    """
 
     t: np.ndarray
     """Plant time [s], shape (N,)."""
@@ -214,14 +240,43 @@ class Plant:
     params : PlantParams
     seed : int
         Seeds every random draw (ADC noise, thermal drift).
+    history_tolerance : float, optional
+        [m] How far linear interpolation of the kept history may be from the lengths of
+        any step (default :data:`HISTORY_TOLERANCE`).
+    history_points : int, optional
+        Most history points kept (default :data:`HISTORY_POINTS`); past it the oldest
+        quarter is dropped.
+    history_max_gap : float, optional
+        [s] Longest span between kept points while the tube moves (default
+        :data:`HISTORY_MAX_GAP`), which bounds the error of an interpolated tip.
 
     Notes
     -----
     State advances only through :meth:`step`; :meth:`counts` reads the sensors at the
     current state. :meth:`truth` gives the recorded history.
+
+    The history is what the scorers read: :meth:`truth`, the trackers
+    (:class:`MocapTracker`, :class:`VideoTracker`, which interpolate it at their frame
+    rates) and lookups at board sample times. All of them interpolate linearly, so the
+    plant keeps only the steps that linear interpolation cannot do without, by the
+    swinging-door test: a step is dropped while one straight line from the last kept
+    point to the newest step passes within ``history_tolerance`` of every tendon length
+    of every step in between, and while no more than ``history_max_gap`` has passed
+    since it, unless the tube has not moved. Rest adds nothing, motion at most a point
+    per ``history_max_gap`` (plus some tens per start or stop: the motor's 30 ms
+    transient). ``mock://`` steps its plant on every read of the driver's reader thread,
+    about 330 times a second at speed=1, and each step used to be kept.
     """
 
-    def __init__(self, params: PlantParams | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        params: PlantParams | None = None,
+        seed: int = 0,
+        *,
+        history_tolerance: float | None = None,
+        history_points: int | None = None,
+        history_max_gap: float | None = None,
+    ) -> None:
         self.params = PlantParams() if params is None else params
         self.rng = np.random.default_rng(seed)
         g = self.params.body.geometry
@@ -247,10 +302,30 @@ class Plant:
         self._v_step = float(r_grid[1] - r_grid[0])  # a uniform grid: index by arithmetic
         self._v_list = v_grid.tolist()
         self._normals: list[float] = []
-        # The history as flat arrays of doubles, not lists of tuples: a long run makes
-        # millions of small objects, and the garbage collector rescans them all.
+        tol = HISTORY_TOLERANCE if history_tolerance is None else float(history_tolerance)
+        cap = HISTORY_POINTS if history_points is None else history_points
+        if not 0 < tol < math.inf:
+            raise ValueError(f"history_tolerance must be a length > 0 [m], got {tol!r}")
+        if isinstance(cap, bool) or int(cap) != cap or cap < 4:
+            raise ValueError(f"history_points must be an integer >= 4, got {cap!r}")
+        gap = HISTORY_MAX_GAP if history_max_gap is None else float(history_max_gap)
+        if not 0 < gap <= math.inf:
+            raise ValueError(f"history_max_gap must be a time > 0 [s] (inf: none), got {gap!r}")
+        self.history_tolerance = tol
+        """[m] Bound on |interpolated − true| tendon length at every step."""
+        self.history_points = int(cap)
+        """Most points the history keeps (the newest)."""
+        self.history_max_gap = gap
+        """[s] Longest span between kept points while the tube moves."""
+        # The kept points as flat arrays of doubles, not lists of tuples: millions of
+        # small objects would be rescanned by the garbage collector. The last kept point
+        # is the "door"'s hinge; the newest step waits as the candidate end of its line.
         self._hist_t = array("d", [0.0])
         self._hist_l = array("d", self._l)
+        self._hinge = list(self._l)
+        self._door = [-math.inf, math.inf] * 3
+        self._pending_t: float | None = None
+        self._pending_l: list[float] = []
 
     def _adc_table(self) -> tuple[np.ndarray, np.ndarray]:
         """ADC input [V] of the chain on a fine grid of resistance, for fast lookups."""
@@ -300,8 +375,65 @@ class Plant:
         if drift > 0:
             self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(3)
         self.t += dt
-        self._hist_t.append(self.t)
-        self._hist_l.extend(self._l)
+        self._record(self.t, self._l)
+
+    def _record(self, t: float, lengths: list[float]) -> None:
+        """Add step (t, lengths) to the history, dropping the previous step if a line
+        from the hinge to this one passes within the tolerance of all it would replace.
+
+        Called on every step: three tendons unrolled, plain floats.
+        """
+        tp, lp = self._pending_t, self._pending_l
+        self._pending_t, self._pending_l = t, lengths[:]
+        if tp is None:
+            return
+        tol, t0 = self.history_tolerance, self._hist_t[-1]
+        h0, h1, h2 = self._hinge
+        x0, x1, x2 = lengths
+        dn = t - t0
+        # A moving tube keeps a point every max_gap at least: the tip is not linear in
+        # the lengths, and consumers interpolate the tip too.
+        if not (
+            dn > self.history_max_gap
+            and (abs(x0 - h0) > tol or abs(x1 - h1) > tol or abs(x2 - h2) > tol)
+        ):
+            dp = tp - t0
+            p0, p1, p2 = lp
+            door = self._door  # per tendon, the slopes from the hinge that keep every
+            lo0, hi0, lo1, hi1, lo2, hi2 = door  # dropped step within the tolerance
+            a = (p0 - tol - h0) / dp
+            lo0 = a if a > lo0 else lo0
+            a = (p0 + tol - h0) / dp
+            hi0 = a if a < hi0 else hi0
+            a = (p1 - tol - h1) / dp
+            lo1 = a if a > lo1 else lo1
+            a = (p1 + tol - h1) / dp
+            hi1 = a if a < hi1 else hi1
+            a = (p2 - tol - h2) / dp
+            lo2 = a if a > lo2 else lo2
+            a = (p2 + tol - h2) / dp
+            hi2 = a if a < hi2 else hi2
+            if (
+                lo0 <= (x0 - h0) / dn <= hi0
+                and lo1 <= (x1 - h1) / dn <= hi1
+                and lo2 <= (x2 - h2) / dn <= hi2
+            ):  # the pending step lies on the line from the hinge to this one: drop it
+                door[:] = (lo0, hi0, lo1, hi1, lo2, hi2)
+                return
+        # Keep the pending step: it becomes the hinge of the next line.
+        self._hist_t.append(tp)
+        self._hist_l.extend(lp)
+        self._hinge = lp
+        self._door = [-math.inf, math.inf] * 3
+        if len(self._hist_t) >= self.history_points:  # room for the pending one as well
+            drop = len(self._hist_t) // 4
+            del self._hist_t[:drop]
+            del self._hist_l[: 3 * drop]
+
+    @property
+    def history_size(self) -> int:
+        """Points the history holds now (at most :attr:`history_points`)."""
+        return len(self._hist_t) + (self._pending_t is not None)
 
     def time_to_limits(self, resolution: float = 0.5e-3) -> float:
         """Time [s] in which no tendon can reach a limit switch it is not on yet.
@@ -393,9 +525,16 @@ class Plant:
         return lengths, type(cfg)(*(x[0] for x in cfg)), tip[0]
 
     def truth(self) -> Truth:
-        """The recorded history of the plant (every step) with its configuration and tip."""
+        """The plant's history with its configuration and tip, up to now (see :class:`Plant`).
+
+        It starts at the plant's t = 0, or later once more than :attr:`history_points`
+        points were needed; it ends with the current state exactly.
+        """
         t = np.array(self._hist_t)
         lengths = np.array(self._hist_l).reshape(-1, 3)
+        if self._pending_t is not None:
+            t = np.append(t, self._pending_t)
+            lengths = np.vstack([lengths, self._pending_l])
         cfg, tip, rot = self.tip_of(lengths)
         return Truth(t, lengths, cfg, tip, rot)
 
@@ -491,7 +630,7 @@ class MocapTracker:
         self.rng = np.random.default_rng([seed, 0x6D6F636170])
 
     def observe(self, plant: Plant, name: str = "tip") -> mocap.MotiveTake:
-        """A take of ``plant``'s tip over its whole history, as Motive would export it.
+        """A take of ``plant``'s tip over its history, as Motive would export it.
 
         The rigid body ``name`` carries the tip plate's pose in the tracker's Y-up frame;
         a second one, ``base``, sits on the base plate with its pivot at the centre of the
@@ -502,6 +641,8 @@ class MocapTracker:
 
         Frames are at the tracker's rate on its own clock: frame k is at rig time
         ``k / rate - time_offset``; before the rig's first instant the tube rests as then.
+        The take spans the plant's kept history (all of it unless more than
+        ``plant.history_points`` points were needed, see :class:`Plant`).
         """
         p = self.params
         truth = plant.truth()
@@ -585,7 +726,7 @@ class VideoTracker:
         self.rng = np.random.default_rng([seed, 0x766964656F])
 
     def observe(self, plant: Plant, tendon: int, boot_time: float = 0.0):
-        """Marker tracks along ``tendon``'s edge over the plant's whole history.
+        """Marker tracks along ``tendon``'s edge over the plant's (kept) history.
 
         Parameters
         ----------
