@@ -239,7 +239,7 @@ def test_history_interpolates_every_step_within_its_tolerance():
     err = np.abs(_interp(truth, t) - lengths).max()
     assert err <= p.history_tolerance * (1 + 1e-6) + 1e-15
     assert len(truth.t) < len(t) / 2  # …with fewer points than steps, though it wanders
-    # The tip is not linear in the lengths; a point every history_max_gap keeps its
+    # The tip is not linear in the lengths; a point every history_max_travel keeps its
     # interpolation close too (consumers such as the demo interpolate truth.tip).
     _, tip, _ = p.tip_of(lengths)
     tip_err = max(
@@ -296,9 +296,10 @@ def test_mock_history_stays_bounded_over_a_long_run_at_speed_max(monkeypatch):
             sizes.append(p.history_size)
         truth = p.truth()
     assert p.t > 299
-    # 5 s of motion cost at most a point per history_max_gap and the transients, the
+    # 5 s of motion cost a point per history_max_travel of travel and the transients,
     # 5 s of rest nothing: not the thousands of steps of the samples and end-stop looks.
-    assert sizes[0] < 5.0 / p.history_max_gap + 100
+    stroke = p.l_max - p.l_min
+    assert sizes[0] < 3 * stroke / p.history_max_travel + 100
     assert max(sizes) <= 500 and len(truth.t) <= 500  # the cap holds…
     assert truth.t[0] > 100 and len(truth.t) >= 375  # …by dropping the oldest quarter
     assert truth.t[-1] == p.t
@@ -311,7 +312,8 @@ def test_mock_history_stays_bounded_over_a_long_run_at_speed_max(monkeypatch):
         ({"history_tolerance": float("nan")}, "history_tolerance"),
         ({"history_points": 3}, "history_points must be an integer >= 4"),
         ({"history_points": 10.5}, "history_points"),
-        ({"history_max_gap": -1.0}, "history_max_gap must be a time > 0"),
+        ({"history_max_travel": -1.0}, "history_max_travel must be a length > history_tol"),
+        ({"history_max_travel": 1e-7}, "history_max_travel"),
     ],
 )
 def test_bad_history_settings_are_refused(kwargs, message):

@@ -200,16 +200,17 @@ HISTORY_TOLERANCE = 1e-6
 measures (one ADC count is about 1.9 mm of tendon on the paper's chain and 0.13 mm on the
 amplified one; the trackers' noise is 0.2–0.3 mm)."""
 
-HISTORY_MAX_GAP = 0.01
-"""Default :attr:`Plant.history_max_gap` [s]: while the tube moves, a point every 10 ms
-at least, as dense as the old every-step history at speed=max (about 90 steps/s). The
-tip is not linear in the lengths, and consumers interpolate it too: with 10 ms the
-interpolated tip stays within about 1 µm of the tip at every step (2.4 mm with no gap)."""
+HISTORY_MAX_TRAVEL = 0.5e-3
+"""Default :attr:`Plant.history_max_travel` [m]: a point at least every 0.5 mm that a
+tendon travels. The tip is not linear in the lengths, and consumers interpolate it too:
+along a segment whose lengths move by Δl, the tip leaves its chord by at most
+‖∇²tip‖·Δl²/8, about 1 µm for Δl = 0.5 mm on this tube (2.4 mm with no such bound)."""
 
 HISTORY_POINTS = 2**18
 """Default :attr:`Plant.history_points`: 262,144 points of 32 bytes, 8 MiB at most.
-A tube in constant motion needs at most 100 points per simulated second (plus its
-transients), so this holds 44 minutes of unbroken motion; one at rest needs none."""
+A tendon at the motors' top speed (63 mm/s) needs 126 points per simulated second, so
+this holds at least 35 minutes of unbroken full-speed motion, far more of the paper's
+slow cycles; a tube at rest needs none."""
 
 
 class Truth(NamedTuple):
@@ -246,9 +247,9 @@ class Plant:
     history_points : int, optional
         Most history points kept (default :data:`HISTORY_POINTS`); past it the oldest
         quarter is dropped.
-    history_max_gap : float, optional
-        [s] Longest span between kept points while the tube moves (default
-        :data:`HISTORY_MAX_GAP`), which bounds the error of an interpolated tip.
+    history_max_travel : float, optional
+        [m] Most any tendon moves between kept points (default
+        :data:`HISTORY_MAX_TRAVEL`), which bounds the error of an interpolated tip.
 
     Notes
     -----
@@ -261,11 +262,11 @@ class Plant:
     plant keeps only the steps that linear interpolation cannot do without, by the
     swinging-door test: a step is dropped while one straight line from the last kept
     point to the newest step passes within ``history_tolerance`` of every tendon length
-    of every step in between, and while no more than ``history_max_gap`` has passed
-    since it, unless the tube has not moved. Rest adds nothing, motion at most a point
-    per ``history_max_gap`` (plus some tens per start or stop: the motor's 30 ms
-    transient). ``mock://`` steps its plant on every read of the driver's reader thread,
-    about 330 times a second at speed=1, and each step used to be kept.
+    of every step in between, and while no tendon has moved more than
+    ``history_max_travel`` from that point. Rest adds nothing, motion a point per
+    ``history_max_travel`` of travel (some tens more per start or stop: the motor's
+    30 ms transient). ``mock://`` steps its plant on every read of the driver's reader
+    thread, about 330 times a second at speed=1, and each step used to be kept.
     """
 
     def __init__(
@@ -275,7 +276,7 @@ class Plant:
         *,
         history_tolerance: float | None = None,
         history_points: int | None = None,
-        history_max_gap: float | None = None,
+        history_max_travel: float | None = None,
     ) -> None:
         self.params = PlantParams() if params is None else params
         self.rng = np.random.default_rng(seed)
@@ -308,15 +309,18 @@ class Plant:
             raise ValueError(f"history_tolerance must be a length > 0 [m], got {tol!r}")
         if isinstance(cap, bool) or int(cap) != cap or cap < 4:
             raise ValueError(f"history_points must be an integer >= 4, got {cap!r}")
-        gap = HISTORY_MAX_GAP if history_max_gap is None else float(history_max_gap)
-        if not 0 < gap <= math.inf:
-            raise ValueError(f"history_max_gap must be a time > 0 [s] (inf: none), got {gap!r}")
+        travel = HISTORY_MAX_TRAVEL if history_max_travel is None else float(history_max_travel)
+        if not tol < travel <= math.inf:
+            raise ValueError(
+                f"history_max_travel must be a length > history_tolerance ({tol} m) [m] "
+                f"(inf: no bound), got {travel!r}"
+            )
         self.history_tolerance = tol
         """[m] Bound on |interpolated − true| tendon length at every step."""
         self.history_points = int(cap)
         """Most points the history keeps (the newest)."""
-        self.history_max_gap = gap
-        """[s] Longest span between kept points while the tube moves."""
+        self.history_max_travel = travel
+        """[m] Most any tendon moves between kept points."""
         # The kept points as flat arrays of doubles, not lists of tuples: millions of
         # small objects would be rescanned by the garbage collector. The last kept point
         # is the "door"'s hinge; the newest step waits as the candidate end of its line.
@@ -391,12 +395,10 @@ class Plant:
         h0, h1, h2 = self._hinge
         x0, x1, x2 = lengths
         dn = t - t0
-        # A moving tube keeps a point every max_gap at least: the tip is not linear in
-        # the lengths, and consumers interpolate the tip too.
-        if not (
-            dn > self.history_max_gap
-            and (abs(x0 - h0) > tol or abs(x1 - h1) > tol or abs(x2 - h2) > tol)
-        ):
+        # A point every max_travel at least: the tip is not linear in the lengths, and
+        # consumers interpolate the tip too.
+        travel = self.history_max_travel
+        if abs(x0 - h0) <= travel and abs(x1 - h1) <= travel and abs(x2 - h2) <= travel:
             dp = tp - t0
             p0, p1, p2 = lp
             door = self._door  # per tendon, the slopes from the hinge that keep every
