@@ -40,6 +40,17 @@ from origami_lab.reconstruction import Estimator, StreamingReconstructor
 from origami_lab.rig import RigDisconnected, RigError, RigTimeout, list_ports, open_rig
 
 MOCK_URL = "mock://?seed=1&speed=1"
+USB_BROWSER = "webserial:// (USB board in this browser)"
+"""The chooser's entry for the Uno on the student's laptop (Web Serial, through the page)."""
+SIM_CHIP = "sim://?seed=1 (the firmware on a simulated chip)"
+"""The chooser's entry for the real firmware on simavr (needs the AVR toolchain here)."""
+
+
+def chooser_url(entry: str) -> str:
+    """The URL of a chooser entry: its first word (``"webserial:// (USB …)"`` → ``webserial://``)."""
+    return entry.strip().split(" (", 1)[0].strip()
+
+
 """The default rig: the simulated rig in real time (see :mod:`origami_lab.rig.protocol_mock`)."""
 
 _COLOURS = {"info": "#1f2328", "ok": "#1a7f37", "warn": "#9a6700", "error": "#cf222e"}
@@ -296,6 +307,9 @@ class LabPanel:
                 value=0.0, min=-g.stroke * 1e3, max=0.0, step=0.5, description="ΔL [mm]", **slider
             ),
         }
+        self.usb_box = w.VBox([])  # the Connect USB board page, when the chooser says so
+        self.url_box.observe(lambda change: self._show_usb(change["new"]), names="value")
+        self._show_usb(url)
         self.status = w.HTML()
         self.readouts = w.HTML()
         self.plot = w.Image(format="png", layout=w.Layout(width="800px"))
@@ -333,6 +347,7 @@ class LabPanel:
                         self.record_button,
                     ]
                 ),
+                self.usb_box,
                 self.status,
                 w.HBox([tabs, self.readouts]),
                 w.HBox([self.plot]),
@@ -341,8 +356,18 @@ class LabPanel:
         )
         self._update_buttons()
 
+    def _show_usb(self, entry: str) -> None:
+        """Show the bridge page's Connect USB board button while webserial:// is chosen."""
+        if not chooser_url(entry).startswith("webserial:"):
+            self.usb_box.children = []
+            return
+        if not self.usb_box.children:
+            from origami_lab.rig import webserial
+
+            self.usb_box.children = [webserial.bridge().widget()]
+
     def _url_options(self, current: str) -> list[str]:
-        options = [MOCK_URL, "mock://?seed=1&speed=max"]
+        options = [MOCK_URL, "mock://?seed=1&speed=max", USB_BROWSER, SIM_CHIP]
         try:
             options += [p.device for p in list_ports()]
         except Exception as e:  # pragma: no cover - depends on the machine's serial stack
@@ -374,7 +399,9 @@ class LabPanel:
     def refresh_ports(self) -> list[str]:
         """Look for boards again; returns the chooser's options."""
         self.url_box.options = self._url_options(self.url_box.value)
-        boards = [o for o in self.url_box.options if not o.startswith("mock://")]
+        boards = [
+            o for o in self.url_box.options if not o.startswith(("mock:", "webserial:", "sim:"))
+        ]
         self._say(
             f"boards found: {', '.join(boards)}"
             if boards
@@ -390,9 +417,16 @@ class LabPanel:
         speaks another protocol leaves the panel disconnected with the reason in
         :attr:`message`.
         """
-        url = (self.url_box.value if url is None else url).strip()
+        url = chooser_url(self.url_box.value if url is None else url)
         if self.rig is not None:
             self.disconnect()
+        if url.startswith("webserial:"):
+            self._show_usb(url)
+            from origami_lab.rig import webserial
+
+            if not webserial.bridge().has_board:
+                self._say(webserial.bridge().explain() + "; then press Connect again.", "warn")
+                return False
         self._say(f"connecting to {url} …")
         try:
             rig = open_rig(url, timeout=self.connect_timeout)

@@ -394,3 +394,27 @@ def test_flashing_through_the_page_into_the_simulated_optiboot(bridge, open_page
             assert len(r.read_for(0.5)) > 20
     finally:
         board.close()
+
+
+@pytest.mark.tool
+def test_the_panel_drives_the_board_through_the_page(bridge, board, open_page):
+    from origami_lab import widgets
+
+    panel = widgets.LabPanel(viewer=False, url=widgets.USB_BROWSER)
+    try:
+        assert widgets.USB_BROWSER in panel.url_box.options
+        assert widgets.SIM_CHIP in panel.url_box.options
+        assert panel.usb_box.children, "the Connect USB board page is shown for webserial://"
+        assert 'allow="serial"' in panel.usb_box.children[0].value
+        assert not panel.connect()  # no board chosen yet: the panel says what to do
+        assert "Connect USB board" in panel.message
+        page = open_page(bridge, board)
+        page.page.click("#connect")
+        bridge.wait_for_board(10)
+        assert panel.connect(), panel.message
+        assert panel.rig.port == "webserial://"
+        panel.start_streaming()
+        panel.rig.read_for(0.3)
+        assert panel.streaming
+    finally:
+        panel.close()
