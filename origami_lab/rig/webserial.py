@@ -201,6 +201,7 @@ class Bridge:
         self._session = 0  # counts port openings; a Serial only reads its own session
         self._state = "closed"  # closed | opening | open | lost
         self._reply: dict | None = None
+        self._lost_why = ""
         self._tx_pending = 0
         self._stats = {"rx_bytes": 0, "tx_bytes": 0, "rx_dropped": 0, "page_dropped": 0,
                        "pages": 0, "line_errors": 0}  # fmt: skip
@@ -272,6 +273,7 @@ class Bridge:
     def _lose_locked(self, kind: str, message: str) -> None:
         if self._state in ("open", "opening"):
             self._state = "lost"
+            self._lost_why = message  # kept for the open session, whatever the page does next
         self.problem = {"kind": kind, "message": message}
         self._reply = {"op": "error", "kind": kind, "message": message}
 
@@ -444,7 +446,7 @@ class Bridge:
         if session != self._session:
             raise SerialException("this webserial:// port was closed: the bridge opened another")
         if self._state == "lost":
-            raise SerialException(self.problem["message"] if self.problem else "port lost")
+            raise SerialException(self._lost_why)
         if self._state != "open":
             raise PortNotOpenError()
 
