@@ -46,7 +46,7 @@ def messages(draw):
 
 def _decode_all(data: bytes):
     """Every valid frame as (name, seq, fields), SAMPLEs included, in arrival order."""
-    d = wire.Decoder()
+    d = wire.Decoder(check=False)  # the framing alone: random fields are not plausible
     out = d.feed(data)
     found = [(m.name, m.seq, m.fields) for m in out.messages]
     for s in out.samples:
@@ -140,7 +140,7 @@ def test_seq_gaps_and_restarts_are_counted():
     )
     d.feed(wire.encode("HELLO", 0, **hello) + wire.encode("PING", 1, token=0))
     assert d.stats["seq_gaps"] == 2  # a HELLO restarts the count
-    d.feed(wire.encode("PING", 1, token=0))
+    d.feed(wire.encode("PING", 1, token=1))  # the same number again, another frame
     assert d.stats["seq_restarts"] == 1
 
 
@@ -284,7 +284,7 @@ def test_decoder_drops_only_damaged_frames_and_resyncs(msgs, seed, cuts):
         chunks.append(frame)
         prev_ok = True
     data = b"".join(chunks)
-    d = wire.Decoder()
+    d = wire.Decoder(check=False)  # random messages: the framing, not what they say
     found = []
     splits = sorted({c % (len(data) + 1) for c in cuts})
     for part in np.split(np.frombuffer(data, np.uint8), splits):
@@ -305,7 +305,7 @@ def test_decoder_drops_only_damaged_frames_and_resyncs(msgs, seed, cuts):
 
 
 def _in_arrival_order(data: bytes) -> list:
-    d = wire.Decoder()
+    d = wire.Decoder(check=False)
     out = []
     for piece in data.split(b"\x00")[:-1]:
         o = d.feed(piece + b"\x00")
@@ -357,3 +357,127 @@ def test_decoder_damage_at_volume():
     assert d.stats["crc_errors"] + d.stats["cobs_errors"] + d.stats["length_errors"] > 0
     FUZZ_VOLUME["bytes"] += len(data)
     FUZZ_VOLUME["frames"] += n
+
+
+# ------------------------------------------------------------- what frames may carry
+
+HELLO = dict(firmware="origami_rig", fw_version=(0, 1, 0), protocol=wire.PROTOCOL_VERSION,
+             board_id=1, adc_bits=10, n_channels=3, rate_min_hz=1, rate_max_hz=400)  # fmt: skip
+
+
+def _samples(seq0: int, t0_us: int, n: int, period_us: int = 10_000) -> list[bytes]:
+    t = [(t0_us + k * period_us) % 2**32 for k in range(n)]
+    return [
+        wire.encode_sample(seq0 + k, t[k], (500, 501, 502), (100, 0, -100), 0) for k in range(n)
+    ]
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"motors": (13_600, 0, 0)},  # duty 13.6: beyond full scale
+        {"counts": (65535, 500, 500)},  # not a 10-bit reading
+        {"flags": 0x80},  # no such flag
+        {"t_us": 10},  # mid-stream, far from 2**32: not a clock wrap
+    ],
+)
+def test_a_frame_with_a_good_crc_and_impossible_values_is_refused(bad):
+    """Such frames get past a 16-bit CRC about 7 times per million damaged ones."""
+    t0 = 3_000_000_000  # mid-range: a small t_us would be taken as a wrap
+    good = _samples(100, t0, 3)
+    fields = dict(t_us=t0 + 30_000, counts=(500, 501, 502), motors=(100, 0, -100), flags=0)
+    crafted = wire.encode("SAMPLE", 103, **{**fields, **bad})
+    after = _samples(104, t0 + 40_000, 3)
+    d = wire.Decoder()
+    out = d.feed(wire.encode("HELLO", 0, **HELLO) + b"".join(good) + crafted + b"".join(after))
+    assert list(out.samples["seq"]) == [100, 101, 102, 104, 105, 106]
+    assert list(out.samples["t_us"]) == [t0 + k * 10_000 for k in (0, 1, 2, 4, 5, 6)]
+    assert d.stats["implausible_samples"] == 1
+    assert d.stats["crc_errors"] == 0  # it was a valid frame, refused for what it says
+
+
+def test_all_impossible_values_at_once_leave_later_times_alone():
+    from origami_lab.rig.driver import TimeUnwrapper, samples_from_wire
+
+    t0 = 3_000_000_000
+    crafted = wire.encode("SAMPLE", 103, t_us=5, counts=(65535, 0, 0),
+                          motors=(13_600, 0, 0), flags=0xE0)  # fmt: skip
+    d = wire.Decoder()
+    data = wire.encode("HELLO", 0, **HELLO) + b"".join(_samples(100, t0, 3)) + crafted
+    data += b"".join(_samples(104, t0 + 40_000, 3))
+    rows = samples_from_wire(d.feed(data).samples, TimeUnwrapper())
+    assert np.all(np.abs(rows["motors"]) <= 1) and np.all(rows["counts"] < 1024)
+    np.testing.assert_allclose(rows["t"][-1], (t0 + 60_000) * 1e-6)  # no 4294.97 s gained
+    assert d.stats["implausible_samples"] == 1
+
+
+def test_a_real_clock_wrap_and_a_long_pause_are_kept():
+    """t_us rolls over after 71.6 min; a stream resumed after a pause jumps ahead."""
+    d = wire.Decoder()
+    wrap = _samples(10, 2**32 - 25_000, 6)  # 2**32 - 25 ms … 25 ms
+    paused = _samples(20, 2**32 - 25_000 + 5_000_000, 3)  # restarted 5 s later
+    out = d.feed(wire.encode("HELLO", 0, **HELLO) + b"".join(wrap + paused))
+    assert len(out.samples) == 9 and d.stats["implausible_samples"] == 0
+
+
+def test_channels_beyond_hello_n_channels_must_be_empty():
+    d = wire.Decoder()
+    two = dict(HELLO, n_channels=2)
+    ok = wire.encode_sample(1, 10_000, (500, 500, 0), (100, 100, 0), 0)
+    bad = wire.encode_sample(2, 20_000, (500, 500, 7), (100, 100, 0), 0)
+    out = d.feed(wire.encode("HELLO", 0, **two) + ok + bad)
+    assert list(out.samples["seq"]) == [1] and d.stats["implausible_samples"] == 1
+
+
+def test_duplicated_frames_are_delivered_once():
+    frames = _samples(7, 1_000_000, 3)
+    pong = wire.encode("PONG", 10, token=5, t_us=1_030_000)
+    d = wire.Decoder()
+    data = frames[0] + frames[1] + frames[1] + frames[2] + frames[2] + pong + pong
+    out = d.feed(wire.encode("HELLO", 6, **HELLO) + data)
+    assert list(out.samples["seq"]) == [7, 8, 9]
+    assert [m.name for m in out.messages] == ["HELLO", "PONG"]
+    assert d.stats["duplicates"] == 3
+    assert d.stats["seq_restarts"] == 0 and d.stats["seq_gaps"] == 0
+
+
+def _damaged_stream(seed: int) -> bytes:
+    """Samples, a 3 kB stretch without a delimiter, frames with flipped bits, garbage."""
+    rng = np.random.default_rng(seed)
+    parts = [wire.encode("HELLO", 0, **HELLO), *_samples(1, 1_000_000, 20)]
+    parts.append(rng.integers(1, 256, 3000, dtype=np.uint8).tobytes())  # no 0x00 in it
+    parts += _samples(21, 1_200_000, 10)
+    for f in _samples(31, 1_300_000, 20):
+        parts.append(_damage(f, int(rng.integers(4)), rng) if rng.random() < 0.3 else f)
+    blob = rng.integers(0, 256, 2000, dtype=np.uint8)
+    blob[rng.random(2000) < 0.05] = 0
+    last = _samples(51, 1_600_000, 5)
+    return b"".join([*parts, blob.tobytes(), b"\x00", *last, last[-1]])  # and a duplicate
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 5), st.lists(st.integers(1, 600), min_size=1, max_size=200))
+def test_counts_depend_on_the_bytes_not_on_the_reads(seed, sizes):
+    """The same bytes fed in any chunking give the same stats and the same samples."""
+    data = _damaged_stream(seed)
+    whole = wire.Decoder()
+    want = whole.feed(data).samples
+    d, got, i, k = wire.Decoder(), [], 0, 0
+    while i < len(data):
+        n = sizes[k % len(sizes)]
+        got.append(d.feed(data[i : i + n]).samples)
+        i, k = i + n, k + 1
+    assert d.stats == whole.stats
+    np.testing.assert_array_equal(np.concatenate(got), want)
+    assert whole.stats["length_errors"] >= 1  # the 3 kB stretch is in there
+
+
+def test_one_long_stretch_is_one_length_error_whatever_the_reads():
+    stretch = bytes(np.random.default_rng(1).integers(1, 256, 3000, dtype=np.uint8))
+    data = stretch + b"\x00" + wire.encode("PING", 1, token=1)
+    for size in (1, 7, 64, 100, 3001, len(data)):
+        d = wire.Decoder()
+        for i in range(0, len(data), size):
+            d.feed(data[i : i + size])
+        assert (d.stats["length_errors"], d.stats["resyncs"]) == (1, 1), size
+        assert d.stats["frames"] == 1

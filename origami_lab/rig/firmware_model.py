@@ -73,7 +73,7 @@ class FirmwareModel:
     def _reset(self) -> None:
         self.t = 0.0  # board time since boot [s]
         self.seq = 0
-        self.decoder = wire.Decoder()
+        self.decoder = wire.Decoder(check=False)  # the board takes host frames as they come
         self.commanded: tuple[int, int, int] = (0, 0, 0)
         self.streaming = False
         self.rate_hz = 0

@@ -216,6 +216,10 @@ FLAGS = {
 FLAG_WATCHDOG = FLAGS["WATCHDOG"][0]
 FLAG_LIMITS = (FLAGS["LIMIT_1"][0], FLAGS["LIMIT_2"][0], FLAGS["LIMIT_3"][0])
 FLAG_OVERRUN = FLAGS["OVERRUN"][0]
+FLAG_MASK = sum(bit for bit, _ in FLAGS.values())
+"""Every bit a SAMPLE's ``flags`` may carry."""
+DEFAULT_RATE_MIN_HZ = 1
+"""The slowest stream rate assumed before a HELLO says it [Hz]."""
 
 ERRORS = {
     "BAD_LENGTH": (1, "the body length does not match the type"),
@@ -336,7 +340,25 @@ class Decoder:
     Bytes are split on the 0x00 delimiter in bulk; each piece is COBS-decoded and its
     CRC checked by C code (``cobs``, ``binascii``); SAMPLE frames are then read in one
     ``numpy.frombuffer``. A damaged frame is counted and dropped, and decoding carries
-    on at the next delimiter.
+    on at the next delimiter. Every count is a function of the bytes alone, never of how
+    they were split into :meth:`feed` calls.
+
+    With ``check`` (the default), a frame that passes the CRC must also make sense:
+
+    - an exact repeat of the frame just before it (same seq, same payload) is dropped;
+    - a SAMPLE must fit the limits of the last HELLO: every duty within
+      ±:data:`DUTY_FULL_SCALE`, counts below ``2**adc_bits``, channels past
+      ``n_channels`` empty, only the bits of :data:`FLAGS`;
+    - its ``t_us`` must move forward from the last sample accepted by at most
+      ``Δseq / rate_min_hz`` (+10 %): a clock wrap is a small step modulo 2**32, so only
+      a previous time near 2**32 followed by one near 0 is taken as one. A sample that
+      jumps (a stream resumed after a pause, a board reset whose HELLO was lost) is held
+      back until the next one: if that one follows on from it, both are delivered, if
+      it follows on from the earlier samples, the one that jumped is refused.
+
+    Random damage gets past a 16-bit CRC about 7 times per million damaged frames;
+    these checks keep such a frame's values out of the data. Without ``check`` the
+    decoder is a bare framing layer (the firmware model's view of host frames).
 
     Attributes
     ----------
@@ -344,15 +366,23 @@ class Decoder:
         ``bytes``, ``frames`` (valid), ``crc_errors``, ``cobs_errors`` (not valid COBS),
         ``length_errors`` (wrong size for the type or too long), ``version_errors``,
         ``unknown_types``, ``seq_gaps`` (frames missing by the sender's numbers),
-        ``seq_restarts`` (a number repeated or stepping back: the sender restarted),
-        ``resyncs`` (times a damaged stretch was skipped to the next delimiter).
+        ``seq_restarts`` (a number stepping back: the sender restarted),
+        ``resyncs`` (times a damaged stretch was skipped to the next delimiter),
+        ``duplicates`` (exact repeats dropped), ``implausible_samples`` (SAMPLEs with a
+        good CRC refused for their values or their time).
     foreign_version : int or None
         The last protocol version seen that is not :data:`PROTOCOL_VERSION`.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, check: bool = True) -> None:
+        self.check = check
         self._rest = b""
+        self._overlong = False  # the frame now arriving is already too long: skip to 0x00
         self._last_seq: int | None = None
+        self._last_payload: bytes | None = None
+        self._limits: tuple[int, int, float] | None = None  # adc_bits, n_channels, period
+        self._t_ref: tuple[int, int] | None = None  # (t_us, seq) of the last sample accepted
+        self._suspect: tuple[bytes, int, int] | None = None  # a sample that jumped, held
         self.foreign_version: int | None = None
         self.stats = dict.fromkeys(
             (
@@ -366,6 +396,8 @@ class Decoder:
                 "seq_gaps",
                 "seq_restarts",
                 "resyncs",
+                "duplicates",
+                "implausible_samples",
             ),
             0,
         )
@@ -379,15 +411,18 @@ class Decoder:
         """Decode every complete frame in ``self``'s leftover bytes + ``data``."""
         st = self.stats
         st["bytes"] += len(data)
-        pieces = (self._rest + data).split(b"\x00")
-        self._rest = pieces.pop()
-        if len(self._rest) > MAX_FRAME:  # garbage without a delimiter: do not hoard it
-            self._rest = b""
-            st["length_errors"] += 1
-            st["resyncs"] += 1
+        *ended, tail = data.split(b"\x00")
+        rest, overlong = self._rest, self._overlong
+        if ended:
+            if overlong:  # this delimiter ends a stretch counted when it grew too long
+                ended[0], overlong = b"", False
+            else:
+                ended[0] = rest + ended[0]
+            rest = b""
         payloads = []
         bad = 0
-        for piece in pieces:
+        decode, crc = cobs.decode, binascii.crc_hqx
+        for piece in ended:
             if not piece:  # back-to-back delimiters: nothing lost
                 continue
             if len(piece) > MAX_FRAME:
@@ -395,27 +430,58 @@ class Decoder:
                 bad += 1
                 continue
             try:
-                p = cobs.decode(piece)
+                p = decode(piece)
             except cobs.DecodeError:
                 st["cobs_errors"] += 1
                 bad += 1
                 continue
-            if len(p) < HEADER.size + CRC.size or binascii.crc_hqx(
-                p[:-2], CRC_INIT
-            ) != int.from_bytes(p[-2:], "little"):
+            if len(p) < HEADER.size + CRC.size or crc(p[:-2], CRC_INIT) != int.from_bytes(
+                p[-2:], "little"
+            ):
                 st["crc_errors"] += 1
                 bad += 1
                 continue
             payloads.append(p)
         st["resyncs"] += bad
+        if not overlong:
+            rest += tail
+            if len(rest) > MAX_FRAME:  # garbage without a delimiter: do not hoard it
+                st["length_errors"] += 1
+                st["resyncs"] += 1
+                rest, overlong = b"", True
+        self._rest, self._overlong = rest, overlong
         return self._parse(payloads)
 
     def _parse(self, payloads: list[bytes]) -> Decoded:
         st = self.stats
         samples: list[bytes] = []
         messages: list[Message] = []
-        seqs: list[int] = []
         rejected: list[tuple[str, int]] = []
+        segment: list[bytes] = []  # SAMPLE payloads since the last HELLO (or this call)
+        order: list[int] = []  # seq of a message, or -1 - i for segment[i]
+        seqs: list[int] = []
+
+        def flush() -> None:
+            kept, released = self._check_samples(segment)
+            if len(order) == len(segment) and not released and kept.all():  # samples only
+                samples.extend(segment)
+                seqs.extend(p[2] | (p[3] << 8) for p in segment)
+                segment.clear()
+                order.clear()
+                return
+            for k in order:
+                if k >= 0:
+                    seqs.append(k)
+                    continue
+                i = -1 - k
+                if i in released:  # a held sample this one confirmed comes first
+                    samples.append(released[i])
+                if kept[i]:
+                    samples.append(segment[i])
+                    seqs.append(segment[i][2] | (segment[i][3] << 8))
+            segment.clear()
+            order.clear()
+
         for p in payloads:
             if p[0] != PROTOCOL_VERSION:
                 st["version_errors"] += 1
@@ -431,19 +497,83 @@ class Decoder:
                 st["length_errors"] += 1
                 rejected.append(("BAD_LENGTH", p[1]))
                 continue
-            st["frames"] += 1
-            seq = p[2] | (p[3] << 8)
+            if self.check:
+                if p == self._last_payload:
+                    st["duplicates"] += 1
+                    continue
+                self._last_payload = p
             if spec is SAMPLE:
-                samples.append(p)
-            else:
-                messages.append(_unpack_message(spec, p))
-                if spec.name == "HELLO":  # a (re)booted sender starts counting again
-                    self._count_gaps(seqs)
-                    seqs, self._last_seq = [], None
-            seqs.append(seq)
+                order.append(-1 - len(segment))
+                segment.append(p)
+                continue
+            st["frames"] += 1
+            m = _unpack_message(spec, p)
+            if spec.name == "HELLO":  # a (re)booted sender starts counting again
+                flush()
+                self._count_gaps(seqs)
+                seqs, self._last_seq = [], None
+                self._new_board(m.fields)
+            messages.append(m)
+            order.append(m.seq)
+        flush()
         self._count_gaps(seqs)
         arr = np.frombuffer(b"".join(samples), dtype=SAMPLE_DTYPE)
+        st["frames"] += len(arr)
         return Decoded(arr, messages, rejected)
+
+    def _new_board(self, hello: dict[str, Any]) -> None:
+        """A HELLO: its limits from now on, and a clock that starts again."""
+        if not self.check:
+            return
+        if self._suspect is not None:  # it jumped, and nothing came to vouch for it
+            self.stats["implausible_samples"] += 1
+        self._suspect, self._t_ref = None, None
+        bits, n, rate_min = hello["adc_bits"], hello["n_channels"], hello["rate_min_hz"]
+        if 1 <= bits <= 16 and 1 <= n <= SAMPLE_DTYPE["counts"].shape[0] and rate_min:
+            self._limits = (bits, n, 1e6 / rate_min)  # (one that makes no sense changes none)
+
+    def _check_samples(self, payloads: list[bytes]) -> tuple[np.ndarray, dict[int, bytes]]:
+        """Which of ``payloads`` (in order) to deliver, and held ones released before them."""
+        n = len(payloads)
+        if not n or not self.check:
+            return np.ones(n, dtype=bool), {}
+        s = np.frombuffer(b"".join(payloads), dtype=SAMPLE_DTYPE)
+        motors = s["motors"].astype(np.int32)
+        ok = np.all(np.abs(motors) <= DUTY_FULL_SCALE, axis=1)
+        ok &= (s["flags"] & (0xFF ^ FLAG_MASK)) == 0
+        period = 1e6 / DEFAULT_RATE_MIN_HZ
+        if self._limits is not None:
+            bits, n_ch, period = self._limits
+            ok &= np.all(s["counts"] < (1 << bits), axis=1)
+            ok &= ~np.any(s["counts"][:, n_ch:], axis=1) & ~np.any(motors[:, n_ch:], axis=1)
+        self.stats["implausible_samples"] += int(n - ok.sum())
+        idx = np.flatnonzero(ok)
+        t = s["t_us"][idx].astype(np.int64)
+        q = s["seq"][idx].astype(np.int64)
+        released: dict[int, bytes] = {}
+        if not len(idx):
+            return ok, released
+        if self._suspect is None and self._t_ref is not None:  # the usual case, in bulk
+            t_prev = np.concatenate([[self._t_ref[0]], t[:-1]])
+            q_prev = np.concatenate([[self._t_ref[1]], q[:-1]])
+            if np.all(_follows(t_prev, q_prev, t, q, period)):
+                self._t_ref = (int(t[-1]), int(q[-1]))
+                return ok, released
+        for i, ti, qi in zip(idx.tolist(), t.tolist(), q.tolist(), strict=True):
+            sus = self._suspect
+            if self._t_ref is None or _follows(*self._t_ref, ti, qi, period):
+                if sus is not None:  # the one that jumped was wrong
+                    self.stats["implausible_samples"] += 1
+                self._suspect, self._t_ref = None, (ti, qi)
+            elif sus is not None and _follows(sus[1], sus[2], ti, qi, period):
+                released[i] = sus[0]  # it jumped, and this one follows on: both are real
+                self._suspect, self._t_ref = None, (ti, qi)
+            else:
+                if sus is not None:
+                    self.stats["implausible_samples"] += 1
+                self._suspect = (payloads[i], ti, qi)
+                ok[i] = False
+        return ok, released
 
     def _count_gaps(self, seqs: list[int]) -> None:
         if not seqs:
@@ -456,6 +586,15 @@ class Decoder:
         self.stats["seq_gaps"] += int(gaps[~jumps].sum())
         self.stats["seq_restarts"] += int(jumps.sum())
         self._last_seq = seqs[-1]
+
+
+def _follows(t0, q0, t1, q1, period_us: float):
+    """Whether a sample at (t1 [µs], seq q1) can follow one at (t0, q0) on a running
+    stream: forward in time (modulo the 2**32 wrap) by at most the slowest period per
+    frame between them, +10 %."""
+    dt = (t1 - t0) % (1 << 32)
+    dq = (q1 - q0) % (1 << 16)
+    return (dt > 0) & (dt <= dq * period_us * 1.1)
 
 
 def frame_size(name: str) -> int:
