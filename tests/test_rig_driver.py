@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from origami_lab import rig
 from origami_lab.rig import protocol_mock, wire
-from origami_lab.rig.driver import KEEPALIVE_S, TimeUnwrapper
+from origami_lab.rig.driver import HOLD_S, KEEPALIVE_S, TimeUnwrapper
 
 MAX = "mock://?seed={seed}&speed=max"
 
@@ -132,10 +132,10 @@ def test_each_motor_pulls_its_own_tendon(motor):
         l0 = plant.lengths.copy()
         duty = np.zeros(3)
         duty[motor] = 0.6
-        r.set_motors(duty)
+        r.set_motors(duty, hold=1.0)
         after = r.read_for(0.5)
         l1 = plant.lengths.copy()
-        r.set_motors(-duty)
+        r.set_motors(-duty, hold=1.0)
         back = r.read_for(0.5)
         l2 = plant.lengths.copy()
     others = [i for i in range(3) if i != motor]
@@ -171,7 +171,7 @@ def test_watchdog_stops_the_motors_after_500_ms():
 def test_keepalive_keeps_the_motors_running():
     with rig.open_rig(MAX.format(seed=1)) as r:
         r.start_stream(100)
-        r.set_motors([0.2, 0.0, 0.0])
+        r.set_motors([0.2, 0.0, 0.0], hold=2.0)  # longer than the watchdog's 500 ms
         s = r.read_for(1.5)
     assert wire.WATCHDOG_MS * 1e-3 > 2 * KEEPALIVE_S
     assert not _flag(s, wire.FLAG_WATCHDOG).any()
@@ -186,7 +186,7 @@ def test_travel_limits_hold_the_motor():
         home = r.read_for(0.3)
         assert np.all(home["motors"][:, 0] == 0) and _flag(home, wire.FLAG_LIMITS[0]).all()
         assert plant.lengths[0] == plant.l_max
-        r.set_motors([1.0, 0, 0])
+        r.set_motors([1.0, 0, 0], hold=2.0)
         pulled = r.read_for(1.5)
     lim = _flag(pulled, wire.FLAG_LIMITS[0])
     assert not lim[5:20].any()  # free while travelling
@@ -342,3 +342,83 @@ def test_board_clock_unwraps_across_rollovers(start, steps, cuts):
     chunks = np.split((true_us % 2**32).astype(np.uint32), sorted(set(cuts)))
     t = np.concatenate([unwrap(c) for c in chunks if len(c)])
     np.testing.assert_array_equal(t, true_us * 1e-6)
+
+
+# ------------------------------------------------------------------ commands lapse
+
+
+def _raising_loop(r, duties, **kw):
+    """A student's loop: set the motors, then fail before renewing them."""
+    try:
+        for _ in range(3):
+            r.set_motors(duties, **kw)
+            r.read()
+            raise RuntimeError("a bug in the student's loop")
+    except RuntimeError:
+        pass
+
+
+def _stopped_at(s, t_cmd):
+    """Board time of the first sample showing every motor off after the command ran."""
+    on = np.any(s["motors"] != 0, axis=1)
+    assert on.any(), "the command never ran"
+    after = s["t"] > s["t"][on][0]
+    off = after & ~on
+    assert off.any(), "the motors never stopped"
+    i = np.flatnonzero(off)[0]
+    assert not on[i:].any(), "they started again"
+    return s["t"][i]
+
+
+@pytest.mark.parametrize("url", ["mock://?seed=1&speed=max", "mock://?seed=1&speed=1"])
+def test_a_loop_that_raises_stops_the_motors_within_500_ms(url):
+    """Issue 11: the keepalive kept the last command alive as long as the kernel lived."""
+    rate = 200
+    with rig.open_rig(url) as r:
+        r.start_stream(rate)
+        r.read_for(0.1)
+        t_cmd = r.latest()["t"]  # the command lands after this sample
+        _raising_loop(r, [0.15, -0.15, 0.0])
+        s = r.read_for(1.5)
+        stats = r.stats
+    t_off = _stopped_at(s, t_cmd)
+    # the stop lands by 0.5 s of board time; the next sample reports it
+    assert t_off - t_cmd <= HOLD_S + 1 / rate + 1e-9, t_off - t_cmd
+    assert not _flag(s, wire.FLAG_WATCHDOG).any()  # the driver stopped them, not the board
+    assert stats["lapsed_commands"] == 1
+
+
+def test_a_command_renewed_keeps_running_and_hold_sets_its_length():
+    with rig.open_rig(MAX.format(seed=1)) as r:
+        r.start_stream(100)
+        r.read_for(0.1)
+        for _ in range(8):  # renewed every 0.2 s of board time: runs throughout
+            r.set_motors([0.2, 0.0, 0.0])
+            s = r.read_for(0.2)
+            assert np.all(s["motors"][2:, 0] == pytest.approx(0.2))
+        t_cmd = r.latest()["t"]
+        r.set_motors([0.2, 0.0, 0.0], hold=1.2)  # a longer hold, given once
+        s = r.read_for(2.0)
+    t_off = _stopped_at(s, t_cmd)
+    assert 1.1 < t_off - t_cmd <= 1.2 + 0.01 + 1e-9
+    assert not _flag(s, wire.FLAG_WATCHDOG).any()
+
+
+def test_hold_must_be_a_positive_time():
+    with rig.open_rig(MAX.format(seed=1)) as r:
+        for bad in (0, -1, np.inf, np.nan, True, "0.5"):
+            with pytest.raises((ValueError, TypeError), match="hold"):
+                r.set_motors([0.1, 0, 0], hold=bad)
+
+
+def test_duties_must_be_numbers_not_bools_or_strings():
+    """Issue 11: set_motors([True, False, True]) sent full duty; "0.1" was accepted."""
+    with rig.open_rig(MAX.format(seed=1)) as r:
+        for bad in ([True, False, True], np.array([True, False, False]), [0.1, False, 0]):
+            with pytest.raises(TypeError, match=r"duties must be numbers.*bool"):
+                r.set_motors(bad)
+        for bad in (["0.1", "0", "0"], [0.1, "0", 0], "0.1 0 0"):
+            with pytest.raises(TypeError, match=r"duties must be numbers.*str"):
+                r.set_motors(bad)
+        r.set_motors(np.array([1, 0, -1], dtype=np.int8))  # whole numbers are numbers
+        r.set_motors([np.float32(0.5), 0, 0])

@@ -22,6 +22,8 @@ given.
 
 from __future__ import annotations
 
+import math
+import numbers
 import threading
 import time
 from collections import deque
@@ -39,9 +41,22 @@ SAMPLE_DTYPE = np.dtype(
 """What :meth:`Rig.read` returns: board time [s], ADC counts, applied duties [-1, 1]
 (+ pulls), the board's frame number, and the ``wire.FLAG_*`` bits."""
 
+HOLD_S = 0.5
+"""How long a motor command lasts unless the code that gave it renews it [s] (the
+default ``hold`` of :meth:`Rig.set_motors`): a loop that raises stops the motors
+within this time, though the kernel lives on."""
+
 KEEPALIVE_S = 0.2
-"""The driver repeats a non-zero motor command this often [s] so the board's 500 ms
-watchdog only bites when the host is gone."""
+"""Until its hold runs out, the driver repeats a non-zero motor command this often [s],
+so that the board's 500 ms watchdog only bites when the host is gone."""
+
+LOOK_S = 0.1
+"""A reader that looks at least every 50 ms (the port's read timeout) stops a command
+once less than this is left of its hold [s], so the stop lands within the hold."""
+
+_PACED_STEP_S = 0.05
+"""Board time one read of a paced port runs the simulation [s] when its read timeout is
+unset (``protocol_mock``'s ``_MAX_IDLE_STEP``); with a timeout, it runs that long."""
 
 ARDUINO_VIDS = {0x2341: "Arduino", 0x2A03: "Arduino", 0x1A86: "CH340", 0x0403: "FTDI",
                 0x10C4: "CP210x"}  # fmt: skip
@@ -102,7 +117,10 @@ def open_rig(
     buffer_size : int
         Samples kept between two :meth:`Rig.read` calls.
     keepalive : bool
-        Repeat a non-zero motor command every :data:`KEEPALIVE_S` (see there).
+        Tend motor commands: repeat a non-zero one every :data:`KEEPALIVE_S` until its
+        hold (:meth:`Rig.set_motors`) runs out, then stop the motors (STOP_ALL). False:
+        the driver sends nothing on its own, and the board's watchdog stops the motors
+        500 ms after the last frame (for testing the watchdog).
 
     Raises
     ------
@@ -169,6 +187,10 @@ class Rig:
         self._last_tx_wall = 0.0
         self._last_tx_board = 0.0
         self._paced = bool(getattr(ser, "paced_by_reader", False))
+        self._board_clock = 0.0  # paced: board time the reads have run [s] (exact)
+        self._last_rx_wall = -math.inf  # wall time the newest sample arrived
+        self._hold: list[float] | None = None  # [hold s, wall at send, board at send or nan]
+        self._lapsed = 0
         self._pump_lock = threading.Lock()
         self._recorder = None
         self._rec_lock = threading.Lock()
@@ -232,7 +254,7 @@ class Rig:
                 self._gone = self._gone or e
                 raise RigDisconnected(f"{self.port}: disconnected ({e})") from e
             self._last_tx_wall = time.monotonic()
-            self._last_tx_board = self._unwrap.last_t
+            self._last_tx_board = self._board_clock if self._paced else self._unwrap.last_t
 
     def _check_alive(self) -> None:
         if self._gone is not None:
@@ -251,24 +273,56 @@ class Rig:
         self._check_alive()
         self._send("STREAM", enable=0, rate_hz=0)
 
-    def set_motors(self, duties) -> None:
-        """Drive the motors; ``duties`` (3,) in [-1, 1], positive pulls its tendon in."""
-        d = np.asarray(duties, dtype=float)
-        if d.shape != (3,):
-            raise ValueError(f"duties needs 3 values (one per motor), got shape {d.shape}")
-        bad = ~(np.abs(d) <= 1.0)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"duty of motor {i + 1} must be in [-1, 1], got {float(d[i])!r}")
+    def set_motors(self, duties, hold: float = HOLD_S) -> None:
+        """Drive the motors for ``hold`` seconds, unless renewed by another call.
+
+        Parameters
+        ----------
+        duties : array_like (3,)
+            Duty of each motor in [-1, 1], positive pulls its tendon in. Numbers only:
+            bools and strings are refused.
+        hold : float
+            How long the command lasts [s], default :data:`HOLD_S`. Until then the
+            driver keeps it alive (the board's watchdog would stop it after 500 ms);
+            then it stops the motors (STOP_ALL), so a loop that raises leaves them
+            running at most ``hold``. A loop renews the command by calling again before
+            the hold runs out. Behind a paced port (``mock://?speed=max``) the hold is
+            board time; otherwise it is wall time, or board time where that runs faster.
+            The stop lands within the hold, up to :data:`LOOK_S` early.
+
+        Raises
+        ------
+        TypeError
+            A duty or ``hold`` that is not a number.
+        ValueError
+            Not 3 duties, a duty outside [-1, 1], or ``hold`` not a positive time.
+        RigDisconnected
+            The port is gone.
+        """
+        d = _duties(duties)
+        if isinstance(hold, (bool, np.bool_)) or not isinstance(hold, numbers.Real):
+            raise TypeError(f"hold must be a time in seconds, got {hold!r}")
+        if not 0 < hold < math.inf:
+            raise ValueError(f"hold must be a positive, finite time [s], got {hold!r}")
         self._check_alive()
         with self._write_lock:  # a keepalive must not slip an older command in between
             self._duties = np.round(d * wire.DUTY_FULL_SCALE).astype(np.int64)
             self._send("SET_MOTORS", duties=self._duties)
+            self._hold = [float(hold), self._last_tx_wall, self._board_at_send()]
+
+    def _board_at_send(self) -> float:
+        """Board time [s] of a command sent now, as far as the host knows (else NaN)."""
+        if self._paced:
+            return self._board_clock
+        if time.monotonic() - self._last_rx_wall < LOOK_S:  # samples are flowing
+            return self._unwrap.last_t
+        return math.nan  # taken from the first sample that arrives
 
     def stop(self) -> None:
         """Stop every motor now (STOP_ALL)."""
         with self._write_lock:
             self._duties = np.zeros(3, dtype=np.int64)
+            self._hold = None
             self._check_alive()
             self._send("STOP_ALL")
 
@@ -311,6 +365,8 @@ class Rig:
         try:
             # paced: one read runs the simulation for a read timeout (or 4 KiB)
             data = ser.read(4096 if self._paced else max(1, min(ser.in_waiting, 4096)))
+            if self._paced:
+                self._board_clock += self._paced_step()
         except Exception as e:
             with self._cond:
                 self._gone = e
@@ -324,7 +380,7 @@ class Rig:
                     if self._recorder is not None:
                         self._recorder.write(b"")  # a chunk may be due
             if self._keepalive:
-                self._maybe_keepalive()
+                self._tend_motors()
         except Exception as e:  # a failing recorder or decoder: never a silent dead reader
             with self._cond:
                 self._gone = e
@@ -343,6 +399,10 @@ class Rig:
         rows = samples_from_wire(out.samples, self._unwrap) if len(out.samples) else None
         with self._cond:
             if rows is not None:
+                self._last_rx_wall = time.monotonic()
+                hold = self._hold
+                if hold is not None and math.isnan(hold[2]):
+                    hold[2] = float(rows["t"][0])
                 self._store(rows)
             for m in out.messages:
                 self._messages.append(m)
@@ -368,18 +428,39 @@ class Rig:
             self._overruns += self._head - self._tail - cap
             self._tail = self._head - cap
 
-    def _maybe_keepalive(self) -> None:
+    def _paced_step(self) -> float:
+        """Board time the next read of a paced port will run [s]."""
+        return self.serial.timeout or _PACED_STEP_S
+
+    def _tend_motors(self) -> None:
+        """Stop a command whose hold runs out before the next look; else keep it alive."""
         with self._write_lock:  # the duties read here are the ones last sent
-            if not self._duties.any():
+            hold = self._hold
+            if hold is None:
                 return
-            board_age = self._unwrap.last_t - self._last_tx_board
-            # paced (mock speed=max): only board time passes between the host's calls
-            wall_age = -np.inf if self._paced else time.monotonic() - self._last_tx_wall
-            if wall_age >= KEEPALIVE_S or board_age >= KEEPALIVE_S:
-                try:
+            length, wall0, board0 = hold
+            if self._paced:  # only board time passes between the host's calls
+                due = self._board_clock + self._paced_step() > board0 + length + 1e-9
+            else:
+                left = min(wall0 + length - time.monotonic(), board0 + length - self._unwrap.last_t)
+                due = left <= LOOK_S  # (NaN: no board time yet, the wall clock decides)
+            try:
+                if due:
+                    self._duties = np.zeros(3, dtype=np.int64)
+                    self._hold = None
+                    self._lapsed += 1
+                    self._send("STOP_ALL")
+                    return
+                if not self._duties.any():
+                    return
+                board_age = (
+                    self._board_clock if self._paced else self._unwrap.last_t
+                ) - self._last_tx_board
+                wall_age = -np.inf if self._paced else time.monotonic() - self._last_tx_wall
+                if wall_age >= KEEPALIVE_S or board_age >= KEEPALIVE_S:
                     self._send("SET_MOTORS", duties=self._duties)
-                except RigDisconnected:
-                    pass
+            except RigDisconnected:
+                pass
 
     def read(self, timeout: float = 0.0) -> np.ndarray:
         """Samples that arrived since the last call (structured array, :data:`SAMPLE_DTYPE`).
@@ -456,13 +537,15 @@ class Rig:
 
         See :class:`origami_lab.rig.wire.Decoder` for the decoder's counters; added here
         are ``overruns`` (samples dropped from a full buffer), ``board_errors`` (ERROR
-        frames) and ``board_resets`` (HELLOs after the handshake).
+        frames), ``board_resets`` (HELLOs after the handshake) and ``lapsed_commands``
+        (motor commands the driver stopped when their hold ran out).
         """
         with self._cond:
             out = dict(self._decoder.stats)
             out["overruns"] = self._overruns
             out["board_errors"] = self._n_board_errors
             out["board_resets"] = self._board_resets
+            out["lapsed_commands"] = self._lapsed
             out["connected"] = int(self._gone is None)
         return out
 
@@ -501,6 +584,7 @@ class Rig:
             return
         with self._write_lock:
             self._duties = np.zeros(3, dtype=np.int64)  # no keepalive after this
+            self._hold = None
         if self._gone is None:
             for name, fields in (("STOP_ALL", {}), ("STREAM", {"enable": 0, "rate_hz": 0})):
                 try:
@@ -525,6 +609,26 @@ class Rig:
         h = self.hello
         return (f"<Rig {self.port}: {h['firmware']} {'.'.join(map(str, h['fw_version']))}, "
                 f"board {h['board_id']:#010x}>")  # fmt: skip
+
+
+def _duties(duties) -> np.ndarray:
+    """``duties`` as 3 floats in [-1, 1], or a clear error (bools and strings refused)."""
+    if isinstance(duties, (str, bytes)):
+        raise TypeError(f"duties must be numbers, got a str: {duties!r}")
+    items = np.asarray(duties, dtype=object).reshape(-1)
+    for x in items:
+        if isinstance(x, (bool, np.bool_, str, bytes, np.str_)) or not isinstance(x, numbers.Real):
+            raise TypeError(
+                f"duties must be numbers, got a {type(x).__name__} ({x!r}) in {duties!r}"
+            )
+    d = np.asarray(duties, dtype=float)
+    if d.shape != (3,):
+        raise ValueError(f"duties needs 3 values (one per motor), got shape {d.shape}")
+    bad = ~(np.abs(d) <= 1.0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"duty of motor {i + 1} must be in [-1, 1], got {float(d[i])!r}")
+    return d
 
 
 def samples_from_wire(s: np.ndarray, unwrap: TimeUnwrapper) -> np.ndarray:

@@ -198,8 +198,11 @@ class FirmwareModel:
             if self.t >= t_end:
                 return b"".join(out)
             t_next = min(t_end, self._next_sample, self.t + self.plant.time_to_limits())
-            if not self._watchdog and self.t - self._last_rx < wire.WATCHDOG_MS * 1e-3:
-                t_next = min(t_next, self._last_rx + wire.WATCHDOG_MS * 1e-3)
+            bite = self._last_rx + wire.WATCHDOG_MS * 1e-3
+            # (only a running motor has a watchdog to wait for; a bite that rounds onto
+            # self.t is due now, not a step of zero that would never end)
+            if any(self.commanded) and bite > self.t:
+                t_next = min(t_next, bite)
             self.plant.step(t_next - self.t, self._duty_fraction(self.applied()))
             self.t = t_next
             self._check_watchdog()
