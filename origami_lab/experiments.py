@@ -7,6 +7,11 @@
 * :func:`sweep_tendon` and :func:`fit_tendon_maps` — the calibration of Sec. III-B: pull
   each tendon through its range while a video tracker follows markers along its edge,
   then fit resistance against tracked length (Fig. 4C).
+
+Whatever drives the motors renews their command while it runs (a command lapses after
+:data:`~origami_lab.rig.driver.HOLD_S` otherwise) and stops them when it ends or raises.
+The long runs show a progress bar (``tqdm.auto``: a widget in a notebook, text in a
+terminal); ``progress=False`` silences it, a callable receives the fraction instead.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from origami_lab import filters, mocap
 from origami_lab.bridge import ReadoutChain
@@ -25,6 +31,33 @@ from origami_lab.schedules import Schedule
 
 Progress = Callable[[float], None]
 """Called with the fraction done, 0 … 1 (e.g. to draw a progress bar)."""
+
+
+class _Bar:
+    """``progress=`` made callable: True draws a tqdm bar, a callable is called, else nothing.
+
+    Call it with the fraction done (0 … 1); :meth:`close` it when the run ends or raises.
+    """
+
+    def __init__(self, progress, desc: str) -> None:
+        self._bar = None
+        self._call = None
+        if progress is True:
+            self._bar = tqdm(total=1.0, desc=desc, bar_format="{l_bar}{bar}| {elapsed}<{remaining}")
+        elif callable(progress):
+            self._call = progress
+        elif progress not in (False, None):
+            raise TypeError(f"progress must be True, False or a callable, got {progress!r}")
+
+    def __call__(self, fraction: float) -> None:
+        if self._bar is not None:
+            self._bar.update(fraction - self._bar.n)
+        if self._call is not None:
+            self._call(fraction)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
 
 
 @dataclass(frozen=True)
@@ -92,13 +125,14 @@ def follow(
     controller: TendonController | None = None,
     *,
     rate_hz: float | None = None,
-    progress: Progress | None = None,
+    progress: bool | Progress | None = True,
 ) -> Run:
     """Run ``schedule`` on ``rig`` in closed loop on the proprioceptive estimate.
 
     Every batch of samples is reconstructed as it arrives (the streaming form of
     :mod:`~origami_lab.reconstruction`); the controller compares the newest estimate with
-    the schedule's targets and sets the motors. The motors stop at the end, or on error.
+    the schedule's targets and sets the motors, which renews their command at every
+    batch. The motors stop at the end, or on error.
 
     Parameters
     ----------
@@ -112,14 +146,16 @@ def follow(
         Default :class:`TendonController`.
     rate_hz : float, optional
         Sample rate to ask of the rig [Hz]; default ``estimator.fs_hz``.
-    progress : callable, optional
-        Called with the fraction of the schedule done.
+    progress : bool or callable
+        True (default): a progress bar over the schedule's board time; False: none; a
+        callable: called with the fraction of the schedule done.
     """
     controller = TendonController() if controller is None else controller
     rate_hz = estimator.fs_hz if rate_hz is None else rate_hz
     live = StreamingReconstructor(estimator)
     samples, parts, targets = [], [], []
     t0 = None
+    bar = _Bar(progress, "protocol run")
     rig.start_stream(rate_hz)
     try:
         while True:
@@ -133,11 +169,11 @@ def follow(
             parts.append(part)
             targets.append(schedule.targets(elapsed))
             rig.set_motors(controller(part.lengths[-1], schedule.targets(elapsed[-1])))
-            if progress is not None:
-                progress(min(elapsed[-1] / schedule.duration, 1.0))
+            bar(min(elapsed[-1] / schedule.duration, 1.0))
             if elapsed[-1] >= schedule.duration:
                 break
     finally:
+        bar.close()
         rig.stop()
     return Run(
         np.concatenate(samples), Trajectory.concatenate(parts), np.concatenate(targets), float(t0)
@@ -152,12 +188,15 @@ def sweep_tendon(
     cycles: int = 2,
     rate_hz: float = 50.0,
     max_stroke_s: float = 20.0,
-    progress: Progress | None = None,
+    progress: bool | Progress | None = True,
 ) -> np.ndarray:
     """Pull one tendon in to its travel limit and let it out to home, ``cycles`` times.
 
     The other motors stay off. Each stroke ends when the tendon's limit switch closes
-    (``wire.FLAG_LIMITS``), so the sweep covers the rig's whole working range.
+    (``wire.FLAG_LIMITS``), so the sweep covers the rig's whole working range. The motor
+    command is renewed at every batch of samples, and stopped when the sweep ends or
+    raises. ``progress``: True (default) draws a bar, False none, a callable gets the
+    fraction of strokes done.
 
     Returns
     -------
@@ -181,6 +220,7 @@ def sweep_tendon(
     flag = wire.FLAG_LIMITS[tendon - 1]
     parts = []
     strokes = [(+duty if k % 2 == 0 else -duty) for k in range(2 * int(cycles))]
+    bar = _Bar(progress, f"sweep tendon {tendon}")
     rig.start_stream(rate_hz)
     try:
         for k, d in enumerate(strokes):
@@ -190,6 +230,7 @@ def sweep_tendon(
             left, t_start = False, None
             while True:
                 block = rig.read(timeout=0.05)
+                rig.set_motors(duties)  # renewed while the stroke runs
                 if len(block) == 0:
                     continue
                 parts.append(block)
@@ -203,9 +244,9 @@ def sweep_tendon(
                         f"tendon {tendon}: stroke {k + 1} did not reach its limit switch "
                         f"within {max_stroke_s:g} s at duty {d:+.2f}"
                     )
-            if progress is not None:
-                progress((k + 1) / len(strokes))
+            bar((k + 1) / len(strokes))
     finally:
+        bar.close()
         rig.stop()
     return np.concatenate(parts)
 
@@ -295,7 +336,7 @@ def calibrate_on_mock(
     folder=None,
     seed: int = 0,
     cycles: int = 2,
-    progress: Callable[[int], Progress | None] | None = None,
+    progress: bool | Callable[[int], Progress | None] | None = True,
 ) -> tuple[TendonMaps, list, list]:
     """The paper's calibration on ``mock://``, its simulated video standing in for Tracker.
 
@@ -315,31 +356,44 @@ def calibrate_on_mock(
         Seeds the video noise.
     cycles : int
         Sweeps per tendon.
-    progress : callable, optional
+    progress : bool or callable
+        True (default): one progress bar over the three sweeps; False: none; a callable:
         ``progress(tendon)`` returns the progress callback of that tendon's sweep.
 
     Returns
     -------
     (maps, sweeps, references)
     """
+    sweeps, refs = [], []
+    bar = _Bar(progress is True, "calibration")
+    try:
+        for i in (1, 2, 3):
+            if callable(progress):
+                step = progress(i)
+            else:
+                step = (lambda f, i=i: bar((i - 1 + f) / 3)) if progress is True else False
+            sweeps.append(sweep_tendon(rig, i, cycles=cycles, progress=step))
+            refs.append(_video_reference(rig, i, seed, folder))
+    finally:
+        bar.close()
+    return fit_tendon_maps(sweeps, refs, chain), sweeps, refs
+
+
+def _video_reference(rig, i: int, seed: int, folder):
+    """Tendon ``i``'s tracked lengths from the plant's simulated video (via Tracker files)."""
     from pathlib import Path
 
     from origami_lab.rig.plant import VideoTracker
 
-    sweeps, refs = [], []
-    for i in (1, 2, 3):
-        step = progress(i) if progress is not None else None
-        sweeps.append(sweep_tendon(rig, i, cycles=cycles, progress=step))
-        video = VideoTracker(seed=seed * 10 + i)
-        t_v, tracks = video.observe(rig.serial.plant, i, rig.serial.boot_time)
-        if folder is not None:
-            path = Path(folder) / f"video_tendon{i}.txt"
-            mocap.write_tracker(path, tracks, t_v)
-            tracks = mocap.read_tracker(path)
-        else:
-            tracks = {name: {"t": t_v, **cols} for name, cols in tracks.items()}
-        refs.append(tracked_lengths(tracks))
-    return fit_tendon_maps(sweeps, refs, chain), sweeps, refs
+    video = VideoTracker(seed=seed * 10 + i)
+    t_v, tracks = video.observe(rig.serial.plant, i, rig.serial.boot_time)
+    if folder is not None:
+        path = Path(folder) / f"video_tendon{i}.txt"
+        mocap.write_tracker(path, tracks, t_v)
+        tracks = mocap.read_tracker(path)
+    else:
+        tracks = {name: {"t": t_v, **cols} for name, cols in tracks.items()}
+    return tracked_lengths(tracks)
 
 
 def fit_tendon_maps(sweeps, references, chain: ReadoutChain, **kw) -> TendonMaps:

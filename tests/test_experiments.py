@@ -50,7 +50,8 @@ def calibrated(tmp_path_factory):
     with rig.open_rig("mock://?seed=4&speed=max") as r:
         sweeps, refs = [], []
         for i in (1, 2, 3):
-            sweeps.append(experiments.sweep_tendon(r, i, cycles=1))
+            # a stroke takes seconds, far longer than a command's hold: the sweep renews it
+            sweeps.append(experiments.sweep_tendon(r, i, cycles=1, progress=False))
             t_v, tracks = VideoTracker(seed=i).observe(r.serial.plant, i, r.serial.boot_time)
             path = folder / f"tendon{i}.txt"
             mocap.write_tracker(path, tracks, t_v)  # through a Tracker file, as on a real rig
@@ -137,9 +138,46 @@ def test_calibrate_on_mock_with_and_without_tracker_files(tmp_path):
     fits = []
     for folder in (None, tmp_path):
         with rig.open_rig("mock://?seed=6&speed=max") as r:
-            maps, _, _ = experiments.calibrate_on_mock(r, CHAIN, folder=folder, cycles=1)
+            maps, _, _ = experiments.calibrate_on_mock(
+                r, CHAIN, folder=folder, cycles=1, progress=False
+            )
         fits.append(maps)
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"video_tendon{i}.txt" for i in (1, 2, 3)]
     # The files carry 9 significant digits: the same fit either way.
     for a, b in zip(fits[0].maps, fits[1].maps, strict=True):
         np.testing.assert_allclose(a.coef, b.coef, rtol=1e-5)
+
+
+def test_long_runs_show_a_progress_bar_unless_told_not_to(capsys):
+    with rig.open_rig("mock://?seed=2&speed=max") as r:
+        experiments.sweep_tendon(r, 2, cycles=1)
+        err = capsys.readouterr().err
+        assert "sweep tendon 2" in err and "100%" in err
+        experiments.sweep_tendon(r, 2, cycles=1, progress=False)
+        assert capsys.readouterr().err == ""
+        with pytest.raises(TypeError, match="progress must be True, False or a callable"):
+            experiments.sweep_tendon(r, 2, progress="yes")
+
+
+def test_calibration_draws_one_bar_over_the_three_sweeps(capsys):
+    with rig.open_rig("mock://?seed=6&speed=max") as r:
+        experiments.calibrate_on_mock(r, CHAIN, cycles=1)
+    err = capsys.readouterr().err
+    assert "calibration" in err and "100%" in err and "sweep tendon" not in err
+
+
+def test_a_run_that_raises_stops_the_motors_at_once():
+    from origami_lab.widgets import mock_calibration
+
+    est = Estimator(CHAIN, mock_calibration(), G, fs_hz=50.0)
+
+    def fails(fraction):
+        if fraction > 0.1:
+            raise KeyboardInterrupt  # the student's Stop button
+
+    with rig.open_rig("mock://?seed=5&speed=max") as r:
+        with pytest.raises(KeyboardInterrupt):
+            experiments.follow(r, schedules.cyclic(cycles=1), est, progress=fails)
+        s = r.read_for(0.1)
+    assert not s["motors"][2:].any()  # stopped in `finally`, not by the hold's lapse
+    assert r.stats["lapsed_commands"] == 0
