@@ -38,6 +38,7 @@ from origami_lab.calibration import TendonMaps
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.reconstruction import Estimator, StreamingReconstructor
 from origami_lab.rig import RigDisconnected, RigError, RigTimeout, list_ports, open_rig
+from origami_lab.rig.driver import HOLD_S
 
 MOCK_URL = "mock://?seed=1&speed=1"
 """The default rig: the simulated rig in real time (see :mod:`origami_lab.rig.protocol_mock`)."""
@@ -688,7 +689,9 @@ class LabPanel:
             return True
         duties = self.controller(self.estimate.lengths[-1], self.target)
         try:
-            self.rig.set_motors(duties)
+            # each command lasts a few command intervals: renewed while the loop runs,
+            # it lapses soon after the loop stops (the updater ended, the kernel is busy)
+            self.rig.set_motors(duties, hold=max(HOLD_S, 4 * self._limiter.interval))
         except RigDisconnected as e:
             self._lost(e)
             return False

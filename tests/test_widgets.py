@@ -76,13 +76,29 @@ class Spy:
         self._rig, self._orig = rig, rig.set_motors
         rig.set_motors = self
 
-    def __call__(self, duties):
+    def __call__(self, duties, **kw):
         latest = self._rig.latest()
         self.calls.append((None if latest is None else float(latest["t"]), np.array(duties)))
-        self._orig(duties)
+        self._orig(duties, **kw)
 
 
 # ------------------------------------------------------------------- sliders → rig
+
+
+def test_the_panel_renews_its_command_while_it_runs_and_it_lapses_after(make_panel):
+    """Issue 11: a panel whose loop stops (the updater died, the kernel is busy) must not
+    leave the motors running on the driver's keepalive."""
+    panel = make_panel(seed=2)
+    panel.tendon_sliders[1].value = 125.0  # mm: seconds of travel away
+    run(panel, 2.0)  # four times the default hold: renewed all along
+    rig = panel.rig
+    assert rig.latest()["motors"][1] > 0 and rig.stats["lapsed_commands"] == 0
+    t_last = rig.latest()["t"]  # the panel's last command came before this sample
+    s = rig.read_for(1.0)  # nobody steps the panel any more
+    on = np.any(s["motors"] != 0, axis=1)
+    assert on[0] and not on[-1]
+    assert s["t"][~on][0] - t_last <= 0.5 + 0.02 + 1e-9  # hold + one 50 Hz sample
+    assert rig.stats["lapsed_commands"] == 1
 
 
 def test_tendon_slider_2_shortens_tendon_2_only(make_panel):
