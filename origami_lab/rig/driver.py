@@ -286,9 +286,10 @@ class Rig:
             driver keeps it alive (the board's watchdog would stop it after 500 ms);
             then it stops the motors (STOP_ALL), so a loop that raises leaves them
             running at most ``hold``. A loop renews the command by calling again before
-            the hold runs out. Behind a paced port (``mock://?speed=max``) the hold is
-            board time; otherwise it is wall time, or board time where that runs faster.
-            The stop lands within the hold, up to :data:`LOOK_S` early.
+            the hold runs out. The hold is board time: behind a paced port
+            (``mock://?speed=max``) exactly, elsewhere as the streamed samples show it,
+            and wall time while no samples arrive. The stop lands within the hold, up to
+            :data:`LOOK_S` early. A board that resets (a new HELLO) drops the command.
 
         Raises
         ------
@@ -416,6 +417,9 @@ class Rig:
                 elif m.name == "HELLO":
                     self._board_resets += 1
                     self._unwrap.reset()
+                    with self._write_lock:  # it booted with its motors off: keep them so
+                        self._hold = None
+                        self._duties = np.zeros(3, dtype=np.int64)
             self._cond.notify_all()
 
     def _store(self, rows: np.ndarray) -> None:
@@ -441,9 +445,13 @@ class Rig:
             length, wall0, board0 = hold
             if self._paced:  # only board time passes between the host's calls
                 due = self._board_clock + self._paced_step() > board0 + length + 1e-9
-            else:
-                left = min(wall0 + length - time.monotonic(), board0 + length - self._unwrap.last_t)
-                due = left <= LOOK_S  # (NaN: no board time yet, the wall clock decides)
+            else:  # board time while samples flow (a simulated chip may run slow or fast)
+                now = time.monotonic()
+                if not math.isnan(board0) and now - self._last_rx_wall < 2 * LOOK_S:
+                    left = board0 + length - self._unwrap.last_t
+                else:  # the board's clock is out of sight: the wall clock decides
+                    left = wall0 + length - now
+                due = left <= LOOK_S
             try:
                 if due:
                     self._duties = np.zeros(3, dtype=np.int64)
