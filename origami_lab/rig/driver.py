@@ -309,7 +309,10 @@ class Rig:
         with self._write_lock:  # a keepalive must not slip an older command in between
             self._duties = np.round(d * wire.DUTY_FULL_SCALE).astype(np.int64)
             self._send("SET_MOTORS", duties=self._duties)
-            self._hold = [float(hold), self._last_tx_wall, self._board_at_send()]
+            running = bool(self._duties.any())  # all off: nothing to hold, nothing to lapse
+            self._hold = (
+                [float(hold), self._last_tx_wall, self._board_at_send()] if running else None
+            )
 
     def _board_at_send(self) -> float:
         """Board time [s] of a command sent now, as far as the host knows (else NaN)."""
