@@ -36,20 +36,31 @@ pytestmark = [pytest.mark.tool, pytest.mark.slow]
 PREFIX = "/user/student/"
 
 CELLS = [
+    # 1. the panel, its chooser on the USB board in this browser: its page shows at once
+    """from origami_lab import rig, widgets
+panel = widgets.LabPanel(url=widgets.USB_BROWSER)
+panel""",
+    # 2. after the student's click: a cell that blocks for 30 s of board time
     """import json
-from origami_lab import rig
-w = rig.webserial.connect()
-json.dump(rig.webserial.bridge().display_url, open("url.json", "w"))""",
-    """with rig.open_rig("webserial://?baud=115200&wait=90", timeout=10) as r:
+with rig.open_rig("webserial://?baud=115200&wait=60", timeout=10) as r:
     r.start_stream(400)
     r.read(timeout=2.0)
-    s = r.read_for(30.0)          # the cell blocks for 30 s of board time
+    s = r.read_for(30.0)
     st = r.stats
     result = {"firmware": r.hello["firmware"], "n": len(s),
               "span": float(s["t"][-1] - s["t"][0]), "seq_gaps": st["seq_gaps"],
-              "crc_errors": st["crc_errors"], "overruns": st["overruns"]}
+              "crc_errors": st["crc_errors"], "overruns": st["overruns"],
+              "url": rig.webserial.bridge().display_url}
 with open("result.json", "w") as f:
     json.dump(result, f)""",
+    # 3. the panel drives the board through the page
+    """import numpy as np
+assert panel.connect(), panel.message
+panel.start_streaming()
+panel.set_config(theta=np.radians(15), phi=np.radians(90), delta_L=-0.005)
+panel.start_updates()
+with open("panel.json", "w") as f:
+    json.dump({"port": panel.rig.port, "message": panel.message}, f)""",
 ]
 
 
@@ -105,39 +116,64 @@ def lab(tmp_path):
         log.close()
 
 
-def run_in_kernel(kc, code: str, timeout: float) -> None:
-    reply = kc.execute_interactive(code, timeout=timeout, output_hook=lambda msg: None)
-    assert reply["content"]["status"] == "ok", reply["content"]
+def run_cell(page, folder, index: int, done: str, timeout: float) -> None:
+    """Run notebook cell ``index`` from JupyterLab's own UI; wait for the file it writes."""
+    page.evaluate(
+        """(i) => { const nb = jupyterapp.shell.currentWidget.content;
+                    nb.activeCellIndex = i;
+                    jupyterapp.commands.execute('notebook:run-cell'); }""",
+        index,
+    )  # not awaited: the command's promise ends only when the cell has run
+    deadline = time.monotonic() + timeout
+    while not (folder / done).exists():
+        if time.monotonic() > deadline:
+            page.screenshot(path=str(folder / "lab.png"))
+            outputs = page.locator(".jp-OutputArea").all_inner_texts()
+            pytest.fail(f"cell {index + 1} did not finish; outputs: {outputs}")
+        time.sleep(0.5)
 
 
-def test_the_board_streams_through_a_cell_blocking_30_s_under_a_hub_prefix(lab, monkeypatch):
+def test_the_panel_and_a_cell_blocking_30_s_stream_the_board_under_a_hub_prefix(lab):
     chromium = require_tool("chromium", *SIM_TOOLS)["chromium"]
     require(sync_playwright is not None, "needs playwright (pip install playwright)")
-    from jupyter_client.manager import start_new_kernel
-
     from origami_lab.rig.webserial_fake import FakeBoard
 
     base, token, folder = lab
-    origin = base[: -len(PREFIX)]
-    monkeypatch.setenv("JUPYTERHUB_SERVICE_PREFIX", PREFIX)  # the kernel's environment on a hub
-    km, kc = start_new_kernel(kernel_name="python3", cwd=str(folder))
-    try:
-        with FakeBoard("sim://?seed=1") as board, sync_playwright() as p:
-            run_in_kernel(kc, CELLS[0], 60)
-            url = json.loads((folder / "url.json").read_text())
-            assert url.startswith(f"{PREFIX}proxy/")
-            browser = p.chromium.launch(executable_path=chromium, args=list(CHROMIUM_ARGS))
-            context = browser.new_context()
-            context.add_init_script(board.init_script())
-            page = context.new_page()
-            page.goto(f"{origin}{url}&token={token}")  # through the hub's proxy, logged in
-            page.click("#connect")  # the student's click
-            run_in_kernel(kc, CELLS[1], 120)  # blocks for 30 s of board time
-            browser.close()
-    finally:
-        kc.stop_channels()
-        km.shutdown_kernel(now=True)
+    with FakeBoard("sim://?seed=1") as board, sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=list(CHROMIUM_ARGS))
+        context = browser.new_context(viewport={"width": 1100, "height": 1300})
+        context.add_init_script(board.init_script())
+        page = context.new_page()
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"{base}lab/tree/usb.ipynb?token={token}")
+        page.wait_for_function(
+            """() => { const w = window.jupyterapp && jupyterapp.shell.currentWidget;
+                       const k = w && w.sessionContext && w.sessionContext.session &&
+                                 w.sessionContext.session.kernel;
+                       return k && k.connectionStatus === 'connected' && k.status === 'idle'; }""",
+            timeout=120_000,
+        )
+        page.evaluate(
+            """() => { const nb = jupyterapp.shell.currentWidget.content; nb.activeCellIndex = 0;
+                       jupyterapp.commands.execute('notebook:run-cell'); }"""
+        )
+        frame = page.frame_locator('iframe[title="USB board (Web Serial)"]')
+        frame.locator("#connect").click(timeout=120_000)  # the student's click, in the panel
+        frame.locator("text=chosen").wait_for(timeout=30_000)
+        run_cell(page, folder, 1, "result.json", 150)
+        run_cell(page, folder, 2, "panel.json", 60)
+        time.sleep(4)  # the panel streams and bends the tube
+        page.evaluate(
+            """() => document.querySelector('iframe[title="USB board (Web Serial)"]')
+                      .scrollIntoView({block: 'start'})"""
+        )
+        page.screenshot(path=str(folder / "lab.png"))  # for the eye: the panel on the board
+        browser.close()
     result = json.loads((folder / "result.json").read_text())
     assert result["firmware"] == "origami_rig"
+    assert result["url"].startswith(f"{PREFIX}proxy/")  # the page came through the hub's proxy
     assert result["span"] >= 30.0 and result["n"] >= 30 * 400
     assert result["seq_gaps"] == 0 and result["crc_errors"] == 0 and result["overruns"] == 0
+    assert json.loads((folder / "panel.json").read_text())["port"] == "webserial://"
+    assert not errors, errors

@@ -303,8 +303,9 @@ class Bridge:
                 self.problem = None
             elif op in ("problem", "cancelled"):
                 self.problem = {"kind": msg.get("kind", op), "message": str(msg.get("message"))}
-            elif op in ("opened", "error", "closed"):
-                self._reply = msg
+            elif op in ("opened", "error"):
+                if self._state == "opening":  # the answer to this opening, not a stale one
+                    self._reply = msg
                 if op == "error":
                     self.problem = {"kind": msg.get("kind"), "message": str(msg.get("message"))}
             elif op == "lost":
@@ -355,17 +356,33 @@ class Bridge:
 
         return display_url(self.port, self.base_url) + f"?key={self.token}"
 
-    def widget(self, height: int = 90):
-        """An ipywidgets HTML holding the bridge page (``allow="serial"``: Web Serial in frames)."""
+    def frame_html(self, height: int = 90) -> str:
+        """The ``<iframe>`` of the bridge page (``allow="serial"``: Web Serial in a frame)."""
         import html
 
+        src = html.escape(self.display_url, quote=True)
+        return (f'<iframe src="{src}" allow="serial" width="100%" height="{int(height)}" '
+                'style="border:1px solid #ccc;border-radius:4px" '
+                'title="USB board (Web Serial)"></iframe>')  # fmt: skip
+
+    def show(self, height: int = 90):
+        """The bridge page as a notebook output (``display(bridge.show())``).
+
+        A plain HTML output, not a widget: JupyterLab draws it at once, even while the
+        next cell keeps the kernel busy (``open_rig("webserial://?wait=60")`` after Run
+        All), whereas a widget waits for the kernel to answer before it is drawn.
+        """
+        from IPython.display import IFrame
+
+        extras = ['allow="serial"', 'title="USB board (Web Serial)"',
+                  'style="border:1px solid #ccc;border-radius:4px"']  # fmt: skip
+        return IFrame(self.display_url, width="100%", height=int(height), extras=extras)
+
+    def widget(self, height: int = 90):
+        """The bridge page in an ipywidgets HTML, for a panel of widgets (``LabPanel``)."""
         import ipywidgets
 
-        src = html.escape(self.display_url, quote=True)
-        frame = (f'<iframe src="{src}" allow="serial" width="100%" height="{int(height)}" '
-                 'style="border:1px solid #ccc;border-radius:4px" '
-                 'title="USB board (Web Serial)"></iframe>')  # fmt: skip
-        return ipywidgets.HTML(frame, layout=ipywidgets.Layout(width="100%"))
+        return ipywidgets.HTML(self.frame_html(height), layout=ipywidgets.Layout(width="100%"))
 
     @property
     def connected(self) -> bool:
@@ -556,20 +573,20 @@ def bridge(port: int | None = None, *, create: bool = True, **kwargs) -> Bridge:
     return Bridge(port or 0, **kwargs)
 
 
-def connect(height: int = 90, **kwargs):
-    """Show the **Connect USB board** button in a notebook; returns the widget.
+def connect(height: int = 90, **kwargs) -> Bridge:
+    """Show the **Connect USB board** button in a notebook; returns the bridge.
 
     Click it, pick the Uno in the browser's chooser; then ``open_rig("webserial://")``.
     ``kwargs`` go to :class:`Bridge` the first time (``base_url``, …).
     """
-    w = bridge(**kwargs).widget(height)
+    b = bridge(**kwargs)
     try:
         from IPython.display import display
 
-        display(w)
+        display(b.show(height))
     except ImportError:  # pragma: no cover - not in a notebook
         pass
-    return w
+    return b
 
 
 # ----------------------------------------------------------------------------- pyserial
