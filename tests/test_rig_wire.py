@@ -481,3 +481,9 @@ def test_one_long_stretch_is_one_length_error_whatever_the_reads():
             d.feed(data[i : i + size])
         assert (d.stats["length_errors"], d.stats["resyncs"]) == (1, 1), size
         assert d.stats["frames"] == 1
+
+
+def test_a_rebooted_board_saying_the_same_hello_again_is_not_a_duplicate():
+    hello = wire.encode("HELLO", 0, **HELLO)
+    out = wire.Decoder().feed(hello + hello)
+    assert [m.name for m in out.messages] == ["HELLO", "HELLO"]

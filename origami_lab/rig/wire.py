@@ -497,11 +497,14 @@ class Decoder:
                 st["length_errors"] += 1
                 rejected.append(("BAD_LENGTH", p[1]))
                 continue
-            if self.check:
+            if self.check and spec.name != "HELLO":
+                # a board that reboots says the very same HELLO again: that is news
                 if p == self._last_payload:
                     st["duplicates"] += 1
                     continue
                 self._last_payload = p
+            elif spec.name == "HELLO":
+                self._last_payload = None
             if spec is SAMPLE:
                 order.append(-1 - len(segment))
                 segment.append(p)
