@@ -1,4 +1,5 @@
-"""What every simulated serial line of the kit shares (``mock://`` and ``replay://``).
+"""What every serial line of the kit without a local port shares (``mock://``, ``replay://``,
+``webserial://``, whose baud rate the browser sets).
 
 A pyserial URL handler must answer the line controls and modem lines of a real port;
 a line with nothing physical behind it has no baud rate to set, no DTR/RTS/break to

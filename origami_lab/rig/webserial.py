@@ -69,7 +69,9 @@ import tornado.httpserver
 import tornado.netutil
 import tornado.web
 import tornado.websocket
-from serial.serialutil import PortNotOpenError, SerialBase, SerialException, SerialTimeoutException
+from serial.serialutil import PortNotOpenError, SerialException, SerialTimeoutException
+
+from origami_lab.rig.virtual import VirtualLine
 
 LOOPBACK = "127.0.0.1"
 
@@ -614,8 +616,11 @@ def _parse(url: str) -> dict:
     return opts
 
 
-class Serial(SerialBase):
-    """A serial port whose far end is the board on the student's laptop (module docstring)."""
+class Serial(VirtualLine):
+    """A serial port whose far end is the board on the student's laptop (module docstring).
+
+    Its modem lines read "ready"; DTR and RTS go to the board through ``setSignals``.
+    """
 
     def open(self) -> None:
         if self.is_open:
@@ -637,9 +642,6 @@ class Serial(SerialBase):
         if self.is_open:
             self._bridge.close_port(self._session)
         self.is_open = False
-
-    def _reconfigure_port(self) -> None:  # baud etc. are the page's, set at open
-        pass
 
     def _update_dtr_state(self) -> None:
         if self.is_open:
@@ -677,22 +679,6 @@ class Serial(SerialBase):
 
     def reset_output_buffer(self) -> None:
         pass
-
-    @property
-    def cts(self) -> bool:
-        return True
-
-    @property
-    def dsr(self) -> bool:
-        return True
-
-    @property
-    def ri(self) -> bool:
-        return False
-
-    @property
-    def cd(self) -> bool:
-        return True
 
 
 __all__ = ["USB_FILTERS", "Bridge", "Serial", "WebSerialError", "bridge", "connect"]
