@@ -239,7 +239,7 @@ def test_motor_commands_to_pins(built, duties):
     d = np.asarray(duties)
     with open_sim() as r:
         h = r.serial.harness
-        r.set_motors(d, hold=60.0)  # a steady state to look at, not a lapse
+        r.set_motors(d, hold=10.0)  # a steady state to look at, not a lapse
 
         def settled():
             m = h.motors

@@ -422,3 +422,13 @@ def test_duties_must_be_numbers_not_bools_or_strings():
                 r.set_motors(bad)
         r.set_motors(np.array([1, 0, -1], dtype=np.int8))  # whole numbers are numbers
         r.set_motors([np.float32(0.5), 0, 0])
+
+
+def test_a_hold_has_an_upper_bound_so_no_number_switches_the_lapse_off():
+    from origami_lab.rig.driver import MAX_HOLD_S
+
+    with rig.open_rig("mock://?seed=1&speed=max") as r:
+        for hold in (MAX_HOLD_S * 1.01, 1e9, 1e300):
+            with pytest.raises(ValueError, match=r"at most 10 s \(MAX_HOLD_S\)"):
+                r.set_motors([0.1, 0.0, 0.0], hold=hold)
+        r.set_motors([0.1, 0.0, 0.0], hold=MAX_HOLD_S)  # the bound itself is allowed

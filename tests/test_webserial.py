@@ -56,13 +56,13 @@ def test_a_bridge_without_a_page_says_to_show_the_button():
         assert time.monotonic() - t0 >= 0.3
 
 
-def test_the_websocket_wants_the_token_and_a_sane_origin():
+def test_the_page_and_its_websocket_want_the_key_a_sane_host_and_the_pages_origin():
     import tornado.httpclient
     import tornado.ioloop
     import tornado.websocket
 
-    async def dial(url, origin):
-        req = tornado.httpclient.HTTPRequest(url, headers={"Origin": origin} if origin else {})
+    async def dial(url, headers):
+        req = tornado.httpclient.HTTPRequest(url, headers=headers)
         try:
             ws = await tornado.websocket.websocket_connect(req)
         except tornado.httpclient.HTTPClientError as e:
@@ -71,16 +71,25 @@ def test_the_websocket_wants_the_token_and_a_sane_origin():
         return 101
 
     with webserial.Bridge() as b:
-        base = f"ws://127.0.0.1:{b.port}/ws"
+        base, own = f"ws://127.0.0.1:{b.port}/ws", f"http://127.0.0.1:{b.port}"
+        key = f"origami_key={b.token}"
 
-        def code(url, origin=None):
-            return tornado.ioloop.IOLoop(make_current=False).run_sync(lambda: dial(url, origin))
+        def code(url, origin=None, host=None):
+            headers = {"Origin": origin} if origin else {}
+            if host:
+                headers["Host"] = host
+            return tornado.ioloop.IOLoop(make_current=False).run_sync(lambda: dial(url, headers))
 
-        assert code(base) == 403  # no token
-        assert code(f"{base}?key=wrong") == 403
-        assert code(f"{base}?key={b.token}", "https://evil.example") == 403
-        assert code(f"{base}?key={b.token}", f"http://127.0.0.1:{b.port}") == 101
-        # the page itself opens only with the token of the notebook's IFrame URL
+        assert code(base, own) == 403  # no key
+        assert code(f"{base}?origami_key=wrong", own) == 403
+        assert code(f"{base}?origami_key=%C3%A9", own) == 403  # not a 500 with a traceback
+        assert code(f"{base}?{key}") == 403  # no Origin: not a browser page
+        assert code(f"{base}?{key}", "https://evil.example") == 403
+        assert code(f"{base}?{key}", f"http://localhost:{b.port + 1}") == 403  # another page
+        rebound = f"evil.example:{b.port}"  # DNS rebinding: Host names our port, not loopback
+        assert code(f"{base}?{key}", f"http://{rebound}", host=rebound) == 403
+        assert code(f"{base}?{key}", own) == 101
+        # the page itself opens only with the key of the notebook's IFrame URL
         import urllib.error
         import urllib.request
 
@@ -88,6 +97,23 @@ def test_the_websocket_wants_the_token_and_a_sane_origin():
             urllib.request.urlopen(f"http://127.0.0.1:{b.port}/")
         with urllib.request.urlopen(b.url) as r:
             assert b.token not in r.read().decode()
+
+
+def test_a_second_open_is_refused_and_wait_is_bounded():
+    with pytest.raises(rig.RigError, match=r"wait='inf' is not valid.*at most 600 s"):
+        rig.open_rig("webserial://?wait=inf")
+    with pytest.raises(rig.RigError, match=r"wait='nan' is not valid"):
+        rig.open_rig("webserial://?wait=nan")
+    with webserial.Bridge() as b, webserial.Bridge() as other:
+        with pytest.raises(rig.RigError, match=rf"no Web Serial bridge on port 1 .*{b.port}"):
+            rig.open_rig("webserial://?bridge=1")
+        b._state = "open"  # as while a Rig or a flash holds the board
+        b.port_info = {"usbVendorId": 0x2341}
+        b._socket = object()
+        with pytest.raises(webserial.WebSerialError, match="already open in this kernel"):
+            b.open_port(115200)
+        b._socket = None
+        assert other.port != b.port
 
 
 def test_page_html_has_the_uno_filters():
@@ -106,7 +132,7 @@ def chromium():
     with sync_playwright() as p:
         browser = p.chromium.launch(
             executable_path=path,
-            args=[*CHROMIUM_ARGS, "--host-resolver-rules=MAP insecure.test 127.0.0.1"],
+            args=list(CHROMIUM_ARGS),
             headless=True,
         )
         yield browser
@@ -334,16 +360,6 @@ def test_a_browser_without_web_serial_names_the_browsers_that_work(bridge, open_
     assert "Chrome" in page.message() and "Edge" in page.message()
     assert page.page.is_disabled("#connect")
     with pytest.raises(rig.RigError, match=r"no Web Serial.*Google Chrome, Microsoft Edge"):
-        rig.open_rig(f"webserial://?bridge={bridge.port}&wait=2")
-
-
-@pytest.mark.tool
-def test_an_insecure_origin_says_why_the_chooser_cannot_open(bridge, open_page):
-    # http to a host that is not localhost: not a secure context, so no navigator.serial
-    page = open_page(bridge, url=f"http://insecure.test:{bridge.port}/?key={bridge.token}")
-    assert page.page.evaluate("window.isSecureContext") is False
-    assert "not a secure context" in page.message() and "https" in page.message()
-    with pytest.raises(rig.RigError, match="not a secure context"):
         rig.open_rig(f"webserial://?bridge={bridge.port}&wait=2")
 
 

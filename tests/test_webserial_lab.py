@@ -82,6 +82,7 @@ def lab(tmp_path):
         f"--IdentityProvider.token={token}", "--ServerApp.open_browser=False", "--allow-root",
         f"--ServerApp.base_url={PREFIX}", f"--ServerApp.root_dir={tmp_path}",
         "--LabApp.expose_app_in_browser=True",
+        "--ServerApp.allow_remote_access=True",  # the hub at http://insecure.test (below)
         "--ServerApp.jpserver_extensions={'jupyter_server_proxy': True, 'jupyterlab': True}",
     ]  # fmt: skip
     env = {
@@ -177,3 +178,28 @@ def test_the_panel_and_a_cell_blocking_30_s_stream_the_board_under_a_hub_prefix(
     assert result["seq_gaps"] == 0 and result["crc_errors"] == 0 and result["overruns"] == 0
     assert json.loads((folder / "panel.json").read_text())["port"] == "webserial://"
     assert not errors, errors
+
+
+def test_a_hub_over_plain_http_says_why_the_chooser_cannot_open(lab):
+    """http to a host other than localhost is no secure context: no Web Serial, in words."""
+    chromium = require_tool("chromium")["chromium"]
+    require(sync_playwright is not None, "needs playwright (pip install playwright)")
+    from origami_lab import rig
+    from origami_lab.rig import webserial
+
+    base, token, _ = lab
+    insecure = base.replace("127.0.0.1", "insecure.test")  # the hub by a plain-http name
+    with webserial.Bridge(base_url=PREFIX + "proxy/{port}/") as bridge, sync_playwright() as p:
+        args = [*CHROMIUM_ARGS, "--host-resolver-rules=MAP insecure.test 127.0.0.1"]
+        browser = p.chromium.launch(executable_path=chromium, args=args)
+        page = browser.new_page()
+        page.goto(f"{insecure[: -len(PREFIX)]}{bridge.display_url}&token={token}")
+        page.wait_for_function("origamiSerial.kind === 'insecure'", timeout=30_000)
+        assert page.evaluate("window.isSecureContext") is False
+        message = page.evaluate("origamiSerial.message")
+        assert "not a secure context" in message and "https" in message
+        bridge_sees = bridge.page
+        with pytest.raises(rig.RigError, match="not a secure context"):
+            rig.open_rig(f"webserial://?bridge={bridge.port}")
+        browser.close()
+    assert bridge_sees["secure"] is False

@@ -46,6 +46,9 @@ HOLD_S = 0.5
 default ``hold`` of :meth:`Rig.set_motors`): a loop that raises stops the motors
 within this time, though the kernel lives on."""
 
+MAX_HOLD_S = 10.0
+"""The longest hold a command may ask [s]: one number must not switch off the lapse."""
+
 KEEPALIVE_S = 0.2
 """Until its hold runs out, the driver repeats a non-zero motor command this often [s],
 so that the board's 500 ms watchdog only bites when the host is gone."""
@@ -303,8 +306,11 @@ class Rig:
         d = _duties(duties)
         if isinstance(hold, (bool, np.bool_)) or not isinstance(hold, numbers.Real):
             raise TypeError(f"hold must be a time in seconds, got {hold!r}")
-        if not 0 < hold < math.inf:
-            raise ValueError(f"hold must be a positive, finite time [s], got {hold!r}")
+        if not 0 < hold <= MAX_HOLD_S:
+            raise ValueError(
+                f"hold must be a positive time of at most {MAX_HOLD_S:g} s (MAX_HOLD_S), got "
+                f"{hold!r}: renew a longer command by calling set_motors again"
+            )
         self._check_alive()
         with self._write_lock:  # a keepalive must not slip an older command in between
             self._duties = np.round(d * wire.DUTY_FULL_SCALE).astype(np.int64)

@@ -58,9 +58,7 @@ not; see environment.md.
 from __future__ import annotations
 
 import asyncio
-import hmac
 import json
-import secrets
 import threading
 import urllib.parse
 from importlib import resources
@@ -71,6 +69,7 @@ import tornado.web
 import tornado.websocket
 from serial.serialutil import PortNotOpenError, SerialException, SerialTimeoutException
 
+from origami_lab import loopback
 from origami_lab.rig.virtual import VirtualLine
 
 LOOPBACK = "127.0.0.1"
@@ -82,6 +81,9 @@ USB_FILTERS = (
     {"usbVendorId": 0x1A86, "usbProductId": 0x55D4},  # WCH CH9102 (newer clones)
 )
 """The USB ids the port chooser offers by default (the page's tick box lifts them)."""
+
+MAX_WAIT_S = 600.0
+"""The longest ``wait=`` a webserial:// URL may ask for the student's click [s]."""
 
 PAGE_TX_LIMIT = 1 << 20
 """The page stops forwarding (and counts the bytes it drops) above this many unsent [B]."""
@@ -98,16 +100,15 @@ class _PageSocket(tornado.websocket.WebSocketHandler):
     def initialize(self, bridge: Bridge) -> None:
         self.bridge = bridge
 
-    def check_origin(self, origin: str) -> bool:
-        return self.bridge._origin_ok(origin, self.request.host)
-
-    def get(self, *args, **kwargs):
-        token = self.get_query_argument("key", "")
-        if not hmac.compare_digest(token, self.bridge.token):
+    def prepare(self):
+        if self.request.headers.get("Origin") is None:  # every browser page sends one
             self.set_status(403)
-            self.finish("wrong or missing token")
-            return None
-        return super().get(*args, **kwargs)
+            self.finish("not a browser page: no Origin\n")
+            return
+        loopback.refuse_unless_allowed(self, self.bridge.guard, need_key=True)
+
+    def check_origin(self, origin: str) -> bool:
+        return True  # prepare() checked Host, Origin and the key
 
     def open(self) -> None:
         self.set_nodelay(True)
@@ -129,15 +130,16 @@ class _PageSocket(tornado.websocket.WebSocketHandler):
 
 
 class _Html(tornado.web.RequestHandler):
-    def initialize(self, body: bytes, token: str) -> None:
+    def initialize(self, body: bytes, bridge: Bridge) -> None:
         self.body = body
-        self.token = token
+        self.bridge = bridge
+
+    def prepare(self):
+        # The page too needs the key (it is in the notebook's IFrame URL, not in the page),
+        # so a page elsewhere learns nothing by fetching it.
+        loopback.refuse_unless_allowed(self, self.bridge.guard, need_key=True)
 
     def get(self) -> None:
-        if not hmac.compare_digest(self.get_query_argument("key", ""), self.token):
-            self.set_status(403)
-            self.finish("this page opens from the notebook's Connect USB board widget")
-            return
         self.set_header("Content-Type", "text/html; charset=utf-8")
         self.set_header("Cache-Control", "no-store")
         self.write(self.body)
@@ -190,7 +192,7 @@ class Bridge:
 
     def __init__(self, port: int = 0, *, rx_limit: int = 1 << 20, tx_limit: int = 1 << 16,
                  base_url: str | None = None) -> None:  # fmt: skip
-        self.token = secrets.token_urlsafe(18)
+        self.token = loopback.new_secret()
         self.rx_limit = int(rx_limit)
         self.tx_limit = int(tx_limit)
         self.base_url = base_url
@@ -210,7 +212,8 @@ class Bridge:
         self._closed = False
         sockets = tornado.netutil.bind_sockets(int(port), address=LOOPBACK)
         self.port = sockets[0].getsockname()[1]
-        self.url = f"http://{LOOPBACK}:{self.port}/?key={self.token}"
+        self.guard = loopback.LoopbackGuard(self.port, self.token)
+        self.url = f"http://{LOOPBACK}:{self.port}/?{loopback.KEY_PARAMETER}={self.token}"
         self._loop = asyncio.new_event_loop()
         ready = threading.Event()
         self._thread = threading.Thread(
@@ -228,7 +231,7 @@ class Bridge:
         asyncio.set_event_loop(self._loop)
         app = tornado.web.Application(
             [
-                (r"/", _Html, {"body": page_html(), "token": self.token}),
+                (r"/", _Html, {"body": page_html(), "bridge": self}),
                 (r"/ws", _PageSocket, {"bridge": self}),
                 (r"/favicon\.ico", _NoContent),
             ],
@@ -243,12 +246,6 @@ class Bridge:
         finally:
             self._loop.run_until_complete(self._loop.shutdown_asyncgens())
             self._loop.close()
-
-    def _origin_ok(self, origin: str, host: str) -> bool:
-        # Same origin as the page (direct or through the proxy, whose Host is the hub's),
-        # or a loopback origin (a local Jupyter). The token is the real check.
-        o = urllib.parse.urlsplit(origin)
-        return o.netloc == host or o.hostname in ("127.0.0.1", "localhost", "::1")
 
     def _page_opened(self, sock: _PageSocket) -> None:
         with self._cond:
@@ -356,7 +353,7 @@ class Bridge:
         """The URL the notebook's IFrame loads (proxy-aware, as the viewer's)."""
         from origami_lab.viewer.live import display_url
 
-        return display_url(self.port, self.base_url) + f"?key={self.token}"
+        return display_url(self.port, self.base_url) + f"?{loopback.KEY_PARAMETER}={self.token}"
 
     def frame_html(self, height: int = 90) -> str:
         """The ``<iframe>`` of the bridge page (``allow="serial"``: Web Serial in a frame)."""
@@ -408,8 +405,8 @@ class Bridge:
             if self.problem and self.problem["kind"] in ("closed", "replaced"):
                 return f"{self.problem['message']}; run rig.webserial.connect() again"
             return ("no browser page holds a USB board: run `rig.webserial.connect()` in a "
-                    "cell (or pick 'USB board (browser)' in the panel) and click "
-                    "Connect USB board, in Chrome, Edge or Opera")  # fmt: skip
+                    "cell (or choose 'webserial:// (USB board in this browser)' in the "
+                    "panel) and click Connect USB board, in Chrome, Edge or Opera")  # fmt: skip
         if self.problem and self.port_info is None:
             return self.problem["message"]
         return "the page holds no board yet: click Connect USB board and pick the Uno"
@@ -435,6 +432,11 @@ class Bridge:
         """
         self.wait_for_board(0.0)
         with self._cond:
+            if self._state in ("open", "opening"):
+                raise WebSerialError(
+                    "the board is already open in this kernel (another Rig, or a flash under "
+                    "way): close that one first (r.close())"
+                )
             self._reply = None
             self._state = "opening"
             self._rx.clear()
@@ -568,11 +570,33 @@ def bridge(port: int | None = None, *, create: bool = True, **kwargs) -> Bridge:
     if port is None and _BRIDGES:
         return next(iter(_BRIDGES.values()))
     if not create:
+        if _BRIDGES:
+            raise WebSerialError(
+                f"no Web Serial bridge on port {port} in this kernel; its bridges are on "
+                f"{', '.join(map(str, _BRIDGES))} (or leave out bridge=)"
+            )
+        where = (
+            ""
+            if _in_kernel()
+            else (
+                " -- webserial:// works from a notebook, whose page reaches the board: a "
+                "command in a shell has no page (use flash.flash_firmware('webserial://', "
+                "via='builtin') in a cell)"
+            )
+        )
         raise WebSerialError(
             "no Web Serial bridge in this kernel: run `rig.webserial.connect()` in a cell "
-            "and click Connect USB board (Chrome, Edge or Opera)"
+            f"and click Connect USB board (Chrome, Edge or Opera){where}"
         )
     return Bridge(port or 0, **kwargs)
+
+
+def _in_kernel() -> bool:
+    """This process is a Jupyter kernel (a page may hold a board for it)."""
+    import sys
+
+    shell = sys.modules.get("IPython")
+    return shell is not None and getattr(shell.get_ipython(), "kernel", None) is not None
 
 
 def connect(height: int = 90, **kwargs) -> Bridge:
@@ -607,11 +631,14 @@ def _parse(url: str) -> dict:
         v = values[-1]
         try:
             opts[key] = float(v) if key == "wait" else int(v)
-            if opts[key] < 0 or (key == "baud" and opts[key] == 0):
+            if not 0 <= opts[key] <= (MAX_WAIT_S if key == "wait" else 1 << 24):
+                raise ValueError
+            if key == "baud" and opts[key] == 0:
                 raise ValueError
         except ValueError:
             raise SerialException(
-                f"{url}: option {key}={v!r} is not valid (a positive number)"
+                f"{url}: option {key}={v!r} is not valid (a positive number"
+                + (f" of at most {MAX_WAIT_S:g} s)" if key == "wait" else ")")
             ) from None
     return opts
 
