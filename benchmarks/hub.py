@@ -578,7 +578,8 @@ def report(fig: ClassFigures) -> str:
         f"viewer {mean('viewer_frames_per_s'):5.1f} frames/s, "
         f"kernel → browser {mean('kernel_kb_per_s'):5.1f} kB/s",
         f"  hub + proxy  {fig.hub_cpu_pct:5.1f} % of one core; the machine "
-        f"{fig.machine_cpu_pct:5.1f} % of one core ({os.cpu_count()} cores)",
+        f"{fig.machine_cpu_pct:5.1f} % of one core ({os.cpu_count()} cores), of which "
+        f"{fig.machine_cpu_pct - fig.hub_cpu_pct - n * mean('cpu_pct'):.0f} % not this class's",
     ]
     for u in fig.users:
         if not u.updating or u.thread_errors:
