@@ -26,7 +26,7 @@ from tqdm.auto import tqdm
 from origami_lab import bridge, experiments, mocap, rig, schedules
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.reconstruction import Estimator, reconstruct
-from origami_lab.rig.plant import MocapTracker
+from origami_lab.rig.trackers import MocapTracker
 
 RATE_HZ = 50
 #: Fewest protocol periods the demo runs: a quarter cycle, 4 s. Shorter runs leave the
@@ -62,13 +62,6 @@ class DemoResult:
     out: Path
     metrics: dict
     files: list[Path]
-
-
-def _sample_truth(truth, t_plant):
-    """The plant's truth interpolated at plant times: (lengths, tip)."""
-    lengths = np.stack([np.interp(t_plant, truth.t, truth.lengths[:, i]) for i in range(3)], -1)
-    tip = np.stack([np.interp(t_plant, truth.t, truth.tip[:, i]) for i in range(3)], -1)
-    return lengths, tip
 
 
 def _rms(x, axis=None) -> float:
@@ -206,8 +199,8 @@ def run_demo(
         # zero-phase filter (the live estimate lags by the causal filter's delay).
         offline = reconstruct(run.samples, estimator, zero_phase=True)
         run = replace(run, trajectory=offline)
-        plant, boot = r.serial.plant, r.serial.boot_time
-        take = MocapTracker(seed=seed).observe(plant)
+        truth = r.truth_source
+        take = MocapTracker(seed=seed).observe(truth)
         hello = r.hello
     take_path = out / "mocap_take.csv"
     mocap.write_motive_csv(take_path, take)
@@ -216,7 +209,8 @@ def run_demo(
     cmp = mocap.compare_with_take(
         run.trajectory.t, run.trajectory.tip, mocap.read_motive_csv(take_path)
     )
-    truth_lengths, truth_tip = _sample_truth(plant.truth(), run.trajectory.t + boot)
+    at = truth.at(run.trajectory.t)
+    truth_lengths, truth_tip = at.lengths, at.tip
     report(0.5)
     traj = run.trajectory
     metrics = {

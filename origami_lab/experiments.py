@@ -348,7 +348,8 @@ def calibrate_on_mock(
 
     Parameters
     ----------
-    rig : an open ``mock://`` Rig (its plant is read for the video only)
+    rig : an open ``mock://`` Rig (its truth, :attr:`Rig.truth_source`, is read for the
+        video only)
     chain : ReadoutChain
     folder : path, optional
         Where to write the Tracker files.
@@ -383,10 +384,15 @@ def _video_reference(rig, i: int, seed: int, folder):
     """Tendon ``i``'s tracked lengths from the plant's simulated video (via Tracker files)."""
     from pathlib import Path
 
-    from origami_lab.rig.plant import VideoTracker
+    from origami_lab.rig.trackers import VideoTracker
 
+    if rig.truth_source is None:
+        raise ValueError(
+            f"calibrate_on_mock needs a simulated rig (its video films the plant's truth); "
+            f"{rig.port} declares no truth"
+        )
     video = VideoTracker(seed=seed * 10 + i)
-    t_v, tracks = video.observe(rig.serial.plant, i, rig.serial.boot_time)
+    t_v, tracks = video.observe(rig.truth_source, i)
     if folder is not None:
         path = Path(folder) / f"video_tendon{i}.txt"
         mocap.write_tracker(path, tracks, t_v)

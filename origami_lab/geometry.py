@@ -11,9 +11,48 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+
+def even_tendon_angles(n: int) -> tuple[float, ...]:
+    """Angles β_i [rad] of ``n`` tendons evenly spaced from +y (tendon 1 on +y, the rest
+    counter-clockwise at 2π/n steps): the paper's layout for n = 3."""
+    if isinstance(n, bool) or int(n) != n or n < 3:
+        raise ValueError(f"a tube needs at least 3 tendons, got {n!r}")
+    return tuple(float(np.pi / 2 + 2 * np.pi * i / n) for i in range(int(n)))
+
+
 #: Tendon angles β_i [rad] from +x, tendons 1, 2, 3 (Sec. II-D: "tendon 1 positioned
 #: along the y-axis"; the other two follow at 120° steps).
 TENDON_ANGLES = (np.pi / 2, 7 * np.pi / 6, 11 * np.pi / 6)
+
+
+def check_tendon_angles(angles) -> np.ndarray:
+    """``angles`` [rad] as an array, or a clear error: at least 3, finite, distinct."""
+    try:
+        a = np.asarray(angles, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"tendon_angles must be numbers [rad], got {angles!r}") from None
+    if a.ndim != 1 or len(a) < 3:
+        raise ValueError(
+            f"tendon_angles needs at least 3 angles [rad], got {np.shape(angles)} "
+            f"({angles!r}); geometry.even_tendon_angles(n) gives n evenly spaced ones"
+        )
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"tendon_angles must be finite [rad], got {tuple(a)}")
+    if np.any(np.abs(a) > 4 * np.pi):
+        raise ValueError(
+            f"tendon_angles must lie in [-4π, 4π] rad, got {tuple(float(x) for x in a)}: "
+            "the angles are in radians, as geometry.TENDON_ANGLES"
+        )
+    gap = np.abs(np.angle(np.exp(1j * (a[:, None] - a[None, :]))))
+    gap[np.diag_indices(len(a))] = np.inf
+    if np.min(gap) < 1e-6:
+        i, j = np.unravel_index(np.argmin(gap), gap.shape)
+        deg = tuple(round(float(np.degrees(x)), 3) for x in a)
+        raise ValueError(
+            f"tendons {min(i, j) + 1} and {max(i, j) + 1} sit at the same angle, in {deg}°: "
+            "each tendon needs its own hole (the angles are in radians)"
+        )
+    return a
 
 
 @dataclass(frozen=True)
@@ -44,15 +83,19 @@ class ManipulatorGeometry:
         geometric limit, rings in contact, is far larger (``YoshimuraPattern().stroke``,
         131 mm) but reached only by pulling all three tendons together.
     tendon_angles : tuple of float
-        Angles β_i [rad] of tendons 1, 2, 3 from +x (Sec. II-D: tendon 1 on +y). Fixed:
-        eq. (3) holds only for this layout, so any other is refused.
+        Angles β_i [rad] of the tendons from +x, one per tendon: their number is the
+        number of tendons (and of rig channels). Default the paper's three, 90°, 210°,
+        330° (Sec. II-D: tendon 1 on +y); :func:`even_tendon_angles` gives n evenly
+        spaced ones. At least 3, and distinct: eq. (3)'s least-squares form
+        (:func:`origami_lab.kinematics.tendons_to_config`) needs three holes that are
+        not on one line.
     """
 
     d: float = 0.03473
     rest_length: float = 0.15212
     n_links: int = 5
     stroke: float = 0.040
-    tendon_angles: tuple[float, float, float] = field(default=TENDON_ANGLES)
+    tendon_angles: tuple[float, ...] = field(default=TENDON_ANGLES)
 
     def __post_init__(self) -> None:
         if not 0 < self.d < np.inf:
@@ -65,15 +108,8 @@ class ManipulatorGeometry:
             raise ValueError(
                 f"stroke must be in (0, rest_length={self.rest_length} m), got {self.stroke!r} m"
             )
-        if len(self.tendon_angles) != 3:
-            raise ValueError(f"tendon_angles needs 3 angles, got {len(self.tendon_angles)}")
-        if not np.allclose(np.cos(np.subtract(self.tendon_angles, TENDON_ANGLES)), 1.0):
-            deg = tuple(round(float(np.degrees(a)), 3) for a in self.tendon_angles)
-            raise ValueError(
-                f"tendon_angles must be 90°, 210°, 330° (eq. (3) is written for tendons 120° "
-                f"apart with tendon 1 on +y), got {deg}°; the angles are in radians, "
-                "as geometry.TENDON_ANGLES"
-            )
+        check_tendon_angles(self.tendon_angles)
+        object.__setattr__(self, "tendon_angles", tuple(float(a) for a in self.tendon_angles))
 
     @classmethod
     def from_pattern(cls, pattern, **overrides) -> ManipulatorGeometry:
@@ -97,7 +133,12 @@ class ManipulatorGeometry:
         return self.rest_length - self.stroke
 
     @property
+    def n_tendons(self) -> int:
+        """Number of tendons, ``len(tendon_angles)``: the rig's channel count."""
+        return len(self.tendon_angles)
+
+    @property
     def tendon_holes(self) -> np.ndarray:
-        """(3, 2) positions [m] of the tendon holes in the base plane (x, y)."""
+        """(n_tendons, 2) positions [m] of the tendon holes in the base plane (x, y)."""
         beta = np.asarray(self.tendon_angles)
         return self.d * np.stack([np.cos(beta), np.sin(beta)], axis=-1)

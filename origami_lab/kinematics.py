@@ -2,14 +2,22 @@
 
 Three maps, each a function on arrays that broadcast over leading axes:
 
-* joint space → configuration space, eq. (3): three tendon lengths ``l`` (..., 3) [m]
+* joint space → configuration space, eq. (3): n ≥ 3 tendon lengths ``l`` (..., n) [m]
   give ``Config(L, phi, theta)``: arc length L [m], bending direction φ [rad] from +x,
   bending angle θ [rad];
 * the inverse, ``l_i = L − d·θ·cos(β_i − φ)`` for tendons at angles β_i;
 * configuration space → task space, eq. (2): the tip of ``n`` rigid links approximating
   the arc, and the backbone frames of those links.
 
-Two departures from the paper's text, both exact rewrites:
+The tendons' number and angles β_i come from the geometry
+(:attr:`ManipulatorGeometry.tendon_angles`); pass it, or ``d`` alone for the paper's
+layout of as many tendons as the lengths have (:func:`~origami_lab.geometry.even_tendon_angles`).
+Eq. (3) is solved in its general form: the inverse map is linear in
+``(L, d·θ·cos φ, d·θ·sin φ)``, so the configuration is their least-squares fit to the n
+lengths. At three tendons 120° apart the fit is exact and equals the paper's closed form
+(:func:`tendons_to_config_paper`, kept for teaching and for the test that the two agree).
+
+Departures from the paper's text, all exact rewrites:
 
 * φ uses ``atan2``. The paper's ``tan⁻¹(√3/3 · (l3 + l2 − 2 l1)/(l2 − l3))`` loses the
   quadrant and divides by zero when l2 = l3.
@@ -26,14 +34,14 @@ here ``Config.L`` is the current length (the mean of the tendons), i.e. the pape
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
 
-from origami_lab.geometry import TENDON_ANGLES, ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, check_tendon_angles, even_tendon_angles
 
 _SQRT3 = np.sqrt(3.0)
-_BETA = np.asarray(TENDON_ANGLES)
 
 
 class Config(NamedTuple):
@@ -99,60 +107,134 @@ def _config_arrays(cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return L, phi, theta
 
 
-def tendons_to_config(lengths, d: float) -> Config:
-    """Tendon lengths → configuration, the paper's eq. (3) with ``atan2``.
+def _layout(d, n: int | None, angles=None) -> tuple[float, np.ndarray]:
+    """``(d [m], β (n,) [rad])`` from a geometry, or a distance and optional angles.
+
+    ``n`` is the number of tendons the caller has (None: take it from the angles).
+    """
+    if isinstance(d, ManipulatorGeometry):
+        if angles is not None:
+            raise ValueError("give the tendon angles in the geometry or as angles=, not both")
+        beta = np.asarray(d.tendon_angles)
+        d = d.d
+    elif angles is None:
+        beta = np.asarray(even_tendon_angles(3 if n is None else n))
+    else:
+        beta = check_tendon_angles(angles)
+    if n is not None and len(beta) != n:
+        raise ValueError(
+            f"tendon lengths need a last axis of {len(beta)} (one per tendon of the "
+            f"geometry), got {n}"
+        )
+    return _check_d(d), beta
+
+
+@functools.lru_cache(maxsize=32)
+def _fit_matrix(beta: tuple[float, ...]) -> np.ndarray:
+    """(3, n) least-squares solution of ``l_i = L − a cos β_i − b sin β_i`` for (L, a, b)."""
+    b = np.asarray(beta)
+    design = np.stack([np.ones_like(b), -np.cos(b), -np.sin(b)], axis=-1)
+    return np.linalg.pinv(design)
+
+
+def tendons_to_config(lengths, d, *, angles=None) -> Config:
+    """Tendon lengths → configuration, eq. (3) in its least-squares form, φ by ``atan2``.
 
     Parameters
     ----------
-    lengths : array_like, shape (..., 3)
-        Lengths of tendons 1, 2, 3 [m], all positive.
-    d : float
-        Distance from the backbone to each tendon [m].
+    lengths : array_like, shape (..., n)
+        Lengths of tendons 1 … n [m], all positive, n ≥ 3.
+    d : float or ManipulatorGeometry
+        Distance from the backbone to each tendon [m], or a geometry, whose ``d`` and
+        ``tendon_angles`` are then used.
+    angles : array_like (n,), optional
+        Tendon angles β_i [rad] from +x when ``d`` is a distance; default
+        :func:`~origami_lab.geometry.even_tendon_angles` of n (the paper's layout at n = 3).
 
     Returns
     -------
     Config
-        ``L = (l1 + l2 + l3)/3``;
-        ``φ = atan2(l2 + l3 − 2 l1, √3 (l2 − l3))``;
-        ``θ = 2 √(l1² + l2² + l3² − l1 l2 − l2 l3 − l1 l3) / (3d)``.
-        Arrays of shape ``lengths.shape[:-1]``.
+        With ``l_i = L − a cos β_i − b sin β_i``, ``a = d θ cos φ``, ``b = d θ sin φ``,
+        (L, a, b) is the least-squares fit to the lengths; ``φ = atan2(b, a)``,
+        ``θ = hypot(a, b)/d``. For n evenly spaced tendons this is ``L = mean(l)``,
+        ``a = −(2/n) Σ l_i cos β_i``, ``b = −(2/n) Σ l_i sin β_i``; at n = 3 it is the
+        paper's ``L = (l1 + l2 + l3)/3``, ``φ = atan2(l2 + l3 − 2 l1, √3 (l2 − l3))``,
+        ``θ = 2 √(l1² + l2² + l3² − l1 l2 − l2 l3 − l1 l3) / (3d)``
+        (:func:`tendons_to_config_paper`). Arrays of shape ``lengths.shape[:-1]``;
+        straight (θ = 0, φ = 0) when all lengths are equal, never NaN.
     """
-    d = _check_d(d)
+    lengths = _checked_lengths(lengths)
+    d, beta = _layout(d, lengths.shape[-1], angles)
+    # Fitted to the deviations from the mean, so that equal lengths give a = b = 0 exactly
+    # (the fit's rows for a and b sum to zero only up to rounding): straight, never NaN.
+    mean = lengths.mean(axis=-1, keepdims=True)
+    L, a, b = np.moveaxis((lengths - mean) @ _fit_matrix(tuple(beta.tolist())).T, -1, 0)
+    L = L + mean[..., 0]
+    theta = np.hypot(a, b) / d
+    _check_turn(theta, d)
+    return Config(L, np.arctan2(b, a), theta)
+
+
+def _checked_lengths(lengths) -> np.ndarray:
     lengths = np.asarray(lengths, dtype=float)
-    if lengths.shape[-1:] != (3,):
-        raise ValueError(f"tendon lengths need a last axis of 3, got shape {lengths.shape}")
+    if lengths.ndim == 0 or lengths.shape[-1] < 3:
+        raise ValueError(
+            f"tendon lengths need a last axis of 3 or more (one per tendon), "
+            f"got shape {lengths.shape}"
+        )
     _check_positive_tendons(lengths, "tendon lengths")
     if not np.all(np.isfinite(lengths)):
         raise ValueError(
             f"tendon lengths must be finite, got {lengths[~np.isfinite(lengths)][0]} m"
         )
+    return lengths
+
+
+def _check_turn(theta: np.ndarray, d: float) -> None:
+    if np.any(theta > 2 * np.pi):  # more than a full turn: a unit slip, not a bend
+        raise ValueError(
+            f"these tendon lengths bend the tube by θ = {float(np.max(theta)):.4g} rad, more "
+            f"than a full turn, with d = {d:g} m: lengths and d must both be in metres"
+        )
+
+
+def tendons_to_config_paper(lengths, d: float) -> Config:
+    """The paper's closed form of eq. (3), for three tendons at 90°, 210°, 330° only.
+
+    ``L = (l1 + l2 + l3)/3``; ``φ = atan2(l2 + l3 − 2 l1, √3 (l2 − l3))``;
+    ``θ = 2 √(l1² + l2² + l3² − l1 l2 − l2 l3 − l1 l3) / (3d)``. For teaching and for the
+    test that :func:`tendons_to_config` reduces to it.
+    """
+    d = _check_d(d)
+    lengths = _checked_lengths(lengths)
+    if lengths.shape[-1] != 3:
+        raise ValueError(f"the paper's eq. (3) takes 3 tendon lengths, got shape {lengths.shape}")
     l1, l2, l3 = lengths[..., 0], lengths[..., 1], lengths[..., 2]
     L = (l1 + l2 + l3) / 3.0
     phi = np.arctan2(l2 + l3 - 2.0 * l1, _SQRT3 * (l2 - l3))
     # The radicand is ½Σ(l_i − l_j)² ≥ 0; written that way it cannot go negative by rounding.
     q = 0.5 * ((l1 - l2) ** 2 + (l2 - l3) ** 2 + (l3 - l1) ** 2)
     theta = 2.0 * np.sqrt(q) / (3.0 * d)
-    if np.any(theta > 2 * np.pi):  # more than a full turn: a unit slip, not a bend
-        raise ValueError(
-            f"these tendon lengths bend the tube by θ = {float(np.max(theta)):.4g} rad, more "
-            f"than a full turn, with d = {d:g} m: lengths and d must both be in metres"
-        )
+    _check_turn(theta, d)
     return Config(L, phi, theta)
 
 
-def config_to_tendons(cfg: Config, d: float) -> np.ndarray:
+def config_to_tendons(cfg: Config, d, *, angles=None) -> np.ndarray:
     """Configuration → tendon lengths, ``l_i = L − d·θ·cos(β_i − φ)``.
 
     Parameters
     ----------
     cfg : Config
         Arc length [m], bending direction [rad], bending angle [rad].
-    d : float
-        Distance from the backbone to each tendon [m].
+    d : float or ManipulatorGeometry
+        Distance from the backbone to each tendon [m], or a geometry (its ``d`` and
+        ``tendon_angles``).
+    angles : array_like (n,), optional
+        Tendon angles β_i [rad] when ``d`` is a distance; default the paper's three.
 
     Returns
     -------
-    ndarray, shape (..., 3)
+    ndarray, shape (..., n)
         Tendon lengths [m].
 
     Raises
@@ -160,9 +242,9 @@ def config_to_tendons(cfg: Config, d: float) -> np.ndarray:
     ValueError
         If the configuration would need a tendon of non-positive length.
     """
-    d = _check_d(d)
+    d, beta = _layout(d, None, angles)
     L, phi, theta = (np.asarray(x, dtype=float) for x in cfg)
-    lengths = L[..., None] - d * theta[..., None] * np.cos(_BETA - phi[..., None])
+    lengths = L[..., None] - d * theta[..., None] * np.cos(beta - phi[..., None])
     _check_positive_tendons(lengths, "this configuration needs tendon lengths that")
     return lengths
 
@@ -306,14 +388,14 @@ def backbone(cfg: Config, n_links: int) -> np.ndarray:
 
 
 def tendon_paths(cfg: Config, geometry: ManipulatorGeometry) -> np.ndarray:
-    """Where each tendon passes through each link's frame [m], shape (..., n+1, 3, 3).
+    """Where each tendon passes through each link's frame [m], shape (..., n+1, n_tendons, 3).
 
     Axis -2 is the tendon, axis -1 is x, y, z: the holes at distance d, carried by the
     :func:`backbone` frames. Summed over the links, the segments between these points
     approach the tendon lengths ``l_i`` of :func:`config_to_tendons` as n grows.
     """
     frames = backbone(cfg, geometry.n_links)
-    holes = np.zeros((3, 4))
+    holes = np.zeros((geometry.n_tendons, 4))
     holes[:, :2] = geometry.tendon_holes
     holes[:, 3] = 1.0
     return np.einsum("...ij,tj->...ti", frames, holes)[..., :3]
@@ -341,12 +423,13 @@ def sample_workspace(
     Returns
     -------
     (Config, ndarray of shape (n, 3))
-        The configurations and their tip positions [m].
+        The configurations and their tip positions [m] (``geometry.n_tendons`` lengths
+        are drawn per sample).
     """
     g = ManipulatorGeometry() if geometry is None else geometry
     if int(n) != n or n < 1:
         raise ValueError(f"n (number of samples) must be an integer >= 1, got {n!r}")
     rng = np.random.default_rng(rng)
-    lengths = rng.uniform(g.min_tendon_length, g.rest_length, size=(int(n), 3))
-    cfg = tendons_to_config(lengths, g.d)
+    lengths = rng.uniform(g.min_tendon_length, g.rest_length, size=(int(n), g.n_tendons))
+    cfg = tendons_to_config(lengths, g)
     return cfg, tip_position(cfg, g.n_links)

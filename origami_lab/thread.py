@@ -165,8 +165,9 @@ def rig_tendons(
     rest_length: float | None = None,
     contraction: float | None = None,
     ranges: tuple[tuple[float, float], ...] = PAPER_TENDON_RANGES,
-) -> tuple[ConductiveThread, ConductiveThread, ConductiveThread]:
-    """Three tendons that read the paper's resistance ranges over a contraction.
+) -> tuple[ConductiveThread, ...]:
+    """Tendons that read the paper's resistance ranges over a contraction, one per range
+    (three by default; a rig with more tendons cycles the paper's three ranges).
 
     Parameters
     ----------
@@ -178,7 +179,7 @@ def rig_tendons(
         ``1.5 d θ`` with the geometry's d and θ = 30° (27 mm). Assumption: PCC (eq. 3) with the
         pulled tendon alone shortening while the other two keep their rest length,
         so L drops by d θ / 2 and the pulled tendon by 1.5 d θ.
-    ranges : three (low, high) pairs
+    ranges : (low, high) pairs, one per tendon
         Resistance [Ω] at the shortest and at the rest length (Sec. III-B).
 
     Notes
@@ -189,7 +190,7 @@ def rig_tendons(
     tendon path longer than the edge contraction are candidates), so these tendons
     reproduce the rig's readings, not the free-thread physics.
     """
-    if len(ranges) != 3:
+    if len(ranges) < 1:
         raise ValueError(f"ranges needs one (low, high) pair per tendon, got {len(ranges)}")
     g = ManipulatorGeometry()
     rest_length = g.rest_length if rest_length is None else rest_length

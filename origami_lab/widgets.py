@@ -446,7 +446,7 @@ class LabPanel:
             self.streaming = False
             self.target = None
             self.duties = np.zeros(3)
-            self._plant = getattr(rig.serial, "plant", None)
+            self._plant = rig.truth_source
             self._limiter.reset()
             self._history.clear()
         h = rig.hello
@@ -736,7 +736,8 @@ class LabPanel:
         """(lengths (3,), Config, tip (3,)) of the mock's plant now, or None (scoring only)."""
         if self._plant is None:
             return None
-        return self.rig.serial.truth_now()
+        now = self.rig.truth()
+        return None if now is None else (now.lengths, now.config, now.tip)
 
     def _remember(self, part, truth) -> None:
         nan3 = np.full(3, np.nan)

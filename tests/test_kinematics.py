@@ -169,7 +169,9 @@ def test_sample_workspace_is_repeatable_and_reachable():
         (lambda: ManipulatorGeometry(d=0), "d must be positive"),
         (lambda: ManipulatorGeometry(n_links=0), "n_links"),
         (lambda: ManipulatorGeometry(stroke=0.5), "stroke"),
-        (lambda: ManipulatorGeometry(tendon_angles=(0.0, 2.0, 4.0)), "90°, 210°, 330°"),
+        (lambda: ManipulatorGeometry(tendon_angles=(0.0, 2.0, 2.0)), "same angle"),
+        (lambda: ManipulatorGeometry(tendon_angles=(0.0, 2.0)), "at least 3 angles"),
+        (lambda: k.tendons_to_config([0.17] * 4, ManipulatorGeometry()), "last axis of 3"),
         (lambda: ManipulatorGeometry(tendon_angles=(90, 210, 330)), "angles are in radians"),
         (lambda: ManipulatorGeometry(rest_length=np.inf), "rest_length must be positive and"),
     ],
@@ -236,3 +238,46 @@ def test_n_link_tip_converges_to_the_arc_up_to_a_million_links(cfg):
         low = np.linalg.norm(arc) * x * x / 6
         high = np.linalg.norm(arc) * (x * x / 6 + x**4 / 30)
         assert low - rounding <= err <= high + rounding, (n, err, low, high)
+
+
+# ------------------------------------------------------------------ n tendons (issue 13)
+
+
+@given(lengths_strategy)
+def test_least_squares_eq3_equals_the_papers_closed_form_at_three_tendons(lengths):
+    general = k.tendons_to_config(lengths, D)
+    paper = k.tendons_to_config_paper(lengths, D)
+    assert general.L == pytest.approx(paper.L, abs=1e-14)
+    assert general.theta == pytest.approx(paper.theta, abs=1e-11)
+    if paper.theta > 1e-9:  # φ is defined only for a bent tube
+        assert np.cos(general.phi - paper.phi) == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 4, 5, 7])
+@given(c=config_strategy)
+@settings(max_examples=40)
+def test_n_tendons_round_trip_for_even_and_uneven_layouts(n, c):
+    from origami_lab.geometry import even_tendon_angles
+
+    cfg = k.Config(*c)
+    even = ManipulatorGeometry(tendon_angles=even_tendon_angles(n))
+    # an uneven layout: the same holes, each moved by up to 20°
+    shift = np.deg2rad(np.linspace(-20, 20, n)) * (np.arange(n) % 2)
+    uneven = ManipulatorGeometry(tendon_angles=tuple(np.add(even.tendon_angles, shift)))
+    for g in (even, uneven):
+        lengths = k.config_to_tendons(cfg, g)
+        assert lengths.shape == (n,)
+        back = k.tendons_to_config(lengths, g)
+        assert back.L == pytest.approx(cfg.L, abs=1e-12)
+        assert back.theta == pytest.approx(cfg.theta, abs=1e-9)
+        assert np.cos(back.phi - cfg.phi) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_four_equal_tendons_are_straight_never_nan():
+    g = ManipulatorGeometry(tendon_angles=(0.0, np.pi / 2, np.pi, 1.5 * np.pi))
+    cfg = k.tendons_to_config(np.full((5, 4), 0.15), g)
+    assert np.all(cfg.theta == 0.0) and np.all(cfg.phi == 0.0)
+    assert np.all(np.isfinite(k.tip_position(cfg, g.n_links)))
+    assert k.tendon_paths(cfg, g).shape == (5, g.n_links + 1, 4, 3)
+    _, tips = k.sample_workspace(g, n=50, rng=1)
+    assert tips.shape == (50, 3) and np.all(np.isfinite(tips))

@@ -66,10 +66,11 @@ def test_bad_mock_options_are_named(url, message):
 
 def test_wrong_protocol_version_is_refused(monkeypatch):
     monkeypatch.setattr(wire, "PROTOCOL_VERSION", wire.PROTOCOL_VERSION + 1)
-    ser = serial.serial_for_url(MAX.format(seed=1), timeout=0.05)  # boots speaking v2
+    ser = serial.serial_for_url(MAX.format(seed=1), timeout=0.05)  # boots speaking v + 1
     monkeypatch.undo()
     try:
-        with pytest.raises(rig.RigProtocolError, match=r"mock://.*version 2.*speaks 1"):
+        v = wire.PROTOCOL_VERSION
+        with pytest.raises(rig.RigProtocolError, match=rf"mock://.*version {v + 1}.*speaks {v}"):
             rig.Rig(ser, "mock://v2", timeout=1.0)
     finally:
         ser.close()

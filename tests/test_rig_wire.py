@@ -117,7 +117,7 @@ def test_encode_rejects_bad_input():
     with pytest.raises(ValueError, match="does not fit"):
         wire.encode("SET_MOTORS", 0, duties=(40000, 0, 0))
     with pytest.raises(ValueError, match="needs 3 values"):
-        wire.encode("SET_MOTORS", 0, duties=(1, 2))
+        wire.encode("SET_MOTORS", 0, channels=3, duties=(1, 2))
 
 
 def test_seq_gaps_and_restarts_are_counted():
@@ -420,13 +420,19 @@ def test_a_real_clock_wrap_and_a_long_pause_are_kept():
     assert len(out.samples) == 9 and d.stats["implausible_samples"] == 0
 
 
-def test_channels_beyond_hello_n_channels_must_be_empty():
+def test_hello_n_channels_sizes_the_samples_and_refuses_other_sizes():
+    # (protocol 1 padded a 2-channel board's samples to 3 channels and checked the third
+    # was empty; since 2 the board's SAMPLE has its own size, and another one is refused)
     d = wire.Decoder()
     two = dict(HELLO, n_channels=2)
-    ok = wire.encode_sample(1, 10_000, (500, 500, 0), (100, 100, 0), 0)
+    ok = wire.encode_sample(1, 10_000, (500, 500), (100, 100), 0)
     bad = wire.encode_sample(2, 20_000, (500, 500, 7), (100, 100, 0), 0)
     out = d.feed(wire.encode("HELLO", 0, **two) + ok + bad)
-    assert list(out.samples["seq"]) == [1] and d.stats["implausible_samples"] == 1
+    assert list(out.samples["seq"]) == [1] and out.samples["counts"].shape == (1, 2)
+    assert d.stats["length_errors"] == 1 and out.rejected == [("BAD_LENGTH", wire.SAMPLE.code)]
+    # a limit bit past the board's channels is implausible
+    bad_flag = wire.encode_sample(3, 30_000, (500, 500), (0, 0), wire.FLAG_LIMITS[2])
+    assert not len(d.feed(bad_flag).samples) and d.stats["implausible_samples"] == 1
 
 
 def test_duplicated_frames_are_delivered_once():

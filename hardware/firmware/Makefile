@@ -3,6 +3,7 @@
 #   make -C hardware/firmware                 # 115,200 baud -> build/uno-115200/origami_rig.{elf,hex}
 #   make -C hardware/firmware BAUD=1000000    # the fast link -> build/uno-1000000/
 #   make -C hardware/firmware RATE_MAX_HZ=N   # raise the advertised limit (benchmarks only)
+#   make -C hardware/firmware CHAIN=AMPLIFIED # the readout HELLO declares (PAPER by default)
 #   make -C hardware/firmware upload MONITOR_PORT=/dev/ttyACM0   (or: origami-lab flash --port ...)
 #
 # Packages: gcc-avr avr-libc arduino-core-avr arduino-mk (avrdude to upload).
@@ -24,12 +25,13 @@ TARGET        = $(SKETCH)
 LOCAL_INO_SRCS = $(SKETCH)/$(SKETCH).ino
 LOCAL_C_SRCS   = $(wildcard $(SKETCH)/*.c)
 LOCAL_CPP_SRCS =
-OBJDIR        = $(CURDIR)/build/$(BOARD_TAG)-$(BAUD)$(if $(RATE_MAX_HZ),-max$(RATE_MAX_HZ))
+OBJDIR        = $(CURDIR)/build/$(BOARD_TAG)-$(BAUD)$(if $(RATE_MAX_HZ),-max$(RATE_MAX_HZ))$(if $(CHAIN),-$(CHAIN))
 
 # Debian's arduino-core-avr with its gcc-avr 5.4 does not get DECIMAL_DIG from <float.h>
 # when it builds the core's WString.cpp: define it (17 = digits of a double).
 CXXFLAGS_STD  = -std=gnu++11 -fno-threadsafe-statics -flto -DDECIMAL_DIG=17
-CPPFLAGS     += -DORIGAMI_BAUD=$(BAUD)UL $(if $(RATE_MAX_HZ),-DRATE_MAX_HZ=$(RATE_MAX_HZ))
+CPPFLAGS     += -DORIGAMI_BAUD=$(BAUD)UL $(if $(RATE_MAX_HZ),-DRATE_MAX_HZ=$(RATE_MAX_HZ)) \
+                $(if $(CHAIN),-DORIGAMI_CHAIN=CHAIN_$(CHAIN))
 MONITOR_BAUDRATE = $(BAUD)
 
 include $(ARDMK_DIR)/Arduino.mk

@@ -6,7 +6,7 @@ CFLAGS  ?= -O2 -g -Wall -Wextra
 CPPFLAGS += -I/usr/include/simavr
 LDLIBS  += -lsimavr -lsimavrparts -lpthread -lutil -lm
 
-build/origami_sim: origami_sim.c | build
+build/origami_sim: origami_sim.c ../firmware/origami_rig/protocol.h | build
 	$(CC) $(CPPFLAGS) $(CFLAGS) $< -o $@ $(LDLIBS)
 
 build:

@@ -68,7 +68,9 @@
 #include <sim_elf.h>
 #include <sim_hex.h>
 
-#define N_MOTORS 3
+/* The channel count of the firmware's protocol.h (the Uno's pins carry three). */
+#include "../firmware/origami_rig/protocol.h"
+#define N_MOTORS ORIGAMI_N_CHANNELS
 #define SERVICE_HZ 1000      /* commands, pacing and PWM time-outs every 1 ms of board time */
 #define PWM_STALE_S 0.004    /* no edge for this long: the pin holds a constant level */
 #define DUTY_STEP (1.0 / 256) /* one step of the 8-bit PWM */
@@ -243,7 +245,7 @@ static void connect_motor_pins(void) {
 /* simavr 1.6 converts as mV * 1023 / Vref; the ATmega328P datasheet (sec. 24.7) says
  * floor(Vin * 1024 / Vref), clipped to 1023. Hand simavr the value that makes it
  * return the datasheet's count. */
-static double adc_mv[3]; /* what the plant last put on A0..A2, restored after a reset */
+static double adc_mv[N_MOTORS]; /* what the plant last put on A0..A2, restored after a reset */
 
 static void set_adc(int ch, double mv) {
   adc_mv[ch] = mv;
@@ -463,7 +465,7 @@ static void after_reset(const char *cause) {
    * mark the limit pins unset so that the open switches' high levels get through. */
   for (int k = 0; k < N_MOTORS; k++) port_irq(LIMIT_PIN[k])->flags |= IRQ_FLAG_INIT;
   set_limits();
-  for (int ch = 0; ch < 3; ch++) set_adc(ch, adc_mv[ch]);
+  for (int ch = 0; ch < N_MOTORS; ch++) set_adc(ch, adc_mv[ch]);
   if (sync_us) next_sync_us = board_us() + sync_us;
   avr_cycle_timer_register(avr, avr->frequency / SERVICE_HZ, service, NULL);
   pace_rebase();
@@ -604,7 +606,7 @@ int main(int argc, char **argv) {
 
   connect_motor_pins();
   set_limits();
-  for (int ch = 0; ch < 3; ch++) set_adc(ch, 0);
+  for (int ch = 0; ch < N_MOTORS; ch++) set_adc(ch, 0);
   avr_cycle_timer_register(avr, avr->frequency / SERVICE_HZ, service, NULL);
 
   report("ready %s", pty.pty.slavename);

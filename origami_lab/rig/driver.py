@@ -34,12 +34,15 @@ import serial
 import serial.tools.list_ports
 
 from origami_lab.rig import wire
+from origami_lab.rig.wire import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
 
-SAMPLE_DTYPE = np.dtype(
-    [("t", "f8"), ("counts", "u2", (3,)), ("motors", "f8", (3,)), ("seq", "u2"), ("flags", "u1")]
-)
-"""What :meth:`Rig.read` returns: board time [s], ADC counts, applied duties [-1, 1]
-(+ pulls), the board's frame number, and the ``wire.FLAG_*`` bits."""
+__all__ = [
+    "SAMPLE_DTYPE", "Rig", "RigDisconnected", "RigError", "RigProtocolError", "RigTimeout",
+    "TimeUnwrapper", "list_ports", "open_rig", "samples_from_wire",
+]  # fmt: skip
+
+# SAMPLE_DTYPE: what :meth:`Rig.read` returns on a 3-channel board; a board's own is
+# :attr:`Rig.sample_dtype`, built from its HELLO (``wire.sample_dtype(n_channels)``).
 
 HOLD_S = 0.5
 """How long a motor command lasts unless the code that gave it renews it [s] (the
@@ -159,9 +162,13 @@ class Rig:
     hello : dict
         The board's HELLO: ``firmware``, ``fw_version``, ``protocol``, ``board_id``,
         ``adc_bits``, ``n_channels``, ``rate_min_hz``, ``rate_max_hz``.
+    n_channels : int
+        Channels (tendons, motors) the board declared in its HELLO.
+    sample_dtype : numpy.dtype
+        What :meth:`read` returns for this board (``wire.sample_dtype(n_channels)``).
     serial : serial.SerialBase
-        The port. Behind ``mock://`` it carries the plant's truth as ``serial.plant``
-        (for scoring only).
+        The port. What a simulated port knows beyond the bytes, the plant's truth, comes
+        out through :meth:`truth` and :attr:`truth_source` only.
     """
 
     def __init__(self, ser, port: str, *, timeout: float = 3.0, buffer_size: int = 1 << 16,
@@ -172,7 +179,6 @@ class Rig:
         self._seq = 0
         self._write_lock = threading.RLock()  # held across a duty change and its frame
         self._cond = threading.Condition()
-        self._buf = np.zeros(int(buffer_size), dtype=SAMPLE_DTYPE)
         self._head = 0  # samples ever stored
         self._tail = 0  # samples ever handed out (or dropped)
         self._overruns = 0
@@ -182,7 +188,6 @@ class Rig:
         self._n_board_errors = 0
         self._board_resets = 0
         self._unwrap = TimeUnwrapper()
-        self._duties = np.zeros(3, dtype=np.int64)
         self._keepalive = keepalive
         self._last_tx_wall = 0.0
         self._last_tx_board = 0.0
@@ -197,6 +202,11 @@ class Rig:
         self._closing = False
         self._gone: BaseException | None = None
         self.hello = self._handshake(timeout)
+        self.n_channels = int(self.hello["n_channels"])
+        self.sample_dtype = wire.sample_dtype(self.n_channels)
+        self._buf = np.zeros(int(buffer_size), dtype=self.sample_dtype)
+        self._duties = np.zeros(self.n_channels, dtype=np.int64)
+        self._truth = getattr(ser, "truth_source", None)
         self._thread = None
         if not self._paced:  # paced ports are read by the caller's own thread (_pump)
             self._thread = threading.Thread(
@@ -232,6 +242,11 @@ class Rig:
         hello = dict(m.fields)
         if hello["protocol"] != wire.PROTOCOL_VERSION:
             self._wrong_version(hello["protocol"])
+        if not 1 <= hello["n_channels"] <= wire.MAX_CHANNELS:
+            raise RigProtocolError(
+                f"{self.port}: the board declares {hello['n_channels']} channels, this "
+                f"driver takes 1 to {wire.MAX_CHANNELS}"
+            )
         return hello
 
     def _wrong_version(self, version: int) -> None:
@@ -278,7 +293,7 @@ class Rig:
 
         Parameters
         ----------
-        duties : array_like (3,)
+        duties : array_like (n_channels,)
             Duty of each motor in [-1, 1], positive pulls its tendon in. Numbers only:
             bools and strings are refused.
         hold : float
@@ -296,11 +311,11 @@ class Rig:
         TypeError
             A duty or ``hold`` that is not a number.
         ValueError
-            Not 3 duties, a duty outside [-1, 1], or ``hold`` not a positive time.
+            Not one duty per channel, a duty outside [-1, 1], or ``hold`` not a positive time.
         RigDisconnected
             The port is gone.
         """
-        d = _duties(duties)
+        d = _duties(duties, self.n_channels)
         if isinstance(hold, (bool, np.bool_)) or not isinstance(hold, numbers.Real):
             raise TypeError(f"hold must be a time in seconds, got {hold!r}")
         if not 0 < hold < math.inf:
@@ -325,7 +340,7 @@ class Rig:
     def stop(self) -> None:
         """Stop every motor now (STOP_ALL)."""
         with self._write_lock:
-            self._duties = np.zeros(3, dtype=np.int64)
+            self._duties = np.zeros(self.n_channels, dtype=np.int64)
             self._hold = None
             self._check_alive()
             self._send("STOP_ALL")
@@ -418,11 +433,16 @@ class Rig:
                          typ.name if typ else hex(m.fields["offending_type"]))
                     )  # fmt: skip
                 elif m.name == "HELLO":
+                    if m.fields["n_channels"] != self.n_channels and self._gone is None:
+                        self._gone = RigProtocolError(
+                            f"the board came back with {m.fields['n_channels']} channels "
+                            f"instead of {self.n_channels}: open the rig again"
+                        )
                     self._board_resets += 1
                     self._unwrap.reset()
                     with self._write_lock:  # it booted with its motors off: keep them so
                         self._hold = None
-                        self._duties = np.zeros(3, dtype=np.int64)
+                        self._duties = np.zeros(self.n_channels, dtype=np.int64)
             self._cond.notify_all()
 
     def _store(self, rows: np.ndarray) -> None:
@@ -457,7 +477,7 @@ class Rig:
                 due = left <= LOOK_S
             try:
                 if due:
-                    self._duties = np.zeros(3, dtype=np.int64)
+                    self._duties = np.zeros(self.n_channels, dtype=np.int64)
                     self._hold = None
                     self._lapsed += 1
                     self._send("STOP_ALL")
@@ -474,7 +494,7 @@ class Rig:
                 pass
 
     def read(self, timeout: float = 0.0) -> np.ndarray:
-        """Samples that arrived since the last call (structured array, :data:`SAMPLE_DTYPE`).
+        """Samples that arrived since the last call (structured array, :attr:`sample_dtype`).
 
         Behind a paced port (``mock://?speed=max``) each call with nothing buffered runs
         the simulation one read further (a read timeout of board time, 50 ms), so a
@@ -560,6 +580,33 @@ class Rig:
             out["connected"] = int(self._gone is None)
         return out
 
+    # ------------------------------------------------------------------- the truth
+
+    @property
+    def truth_source(self):
+        """The plant's truth a simulated port declares (a
+        :class:`~origami_lab.rig.truth.TruthSource`), or None on a board, through the
+        browser, and on a recording. For scoring, ghosts and the tracker simulators
+        (:class:`~origami_lab.rig.trackers.MocapTracker`,
+        :class:`~origami_lab.rig.trackers.VideoTracker`); never for estimating."""
+        return self._truth
+
+    def truth(self, t=None):
+        """The plant's state at board time(s) ``t`` [s], or now; None without a plant.
+
+        Returns a :class:`~origami_lab.rig.plant.Truth` on the board's clock: fields of
+        shape ``np.shape(t) + ...`` (now: ``t`` a float, ``lengths`` (n,), ``tip`` (3,)).
+        None on hardware, through ``webserial://`` and on ``replay://`` (recordings
+        carry no truth): the one side channel, declared, never reached through the port.
+        """
+        return None if self._truth is None else self._truth.at(t)
+
+    @property
+    def paced_by_reader(self) -> bool:
+        """Whether the port's time only moves as the host reads (``mock://?speed=max``,
+        ``replay://?speed=max``): then :meth:`read` runs it along."""
+        return self._paced
+
     # ------------------------------------------------------------------- recording
 
     def record(self, path, *, calibration=None, schedule=None, flush_s: float = 0.25,
@@ -594,7 +641,7 @@ class Rig:
         if self._closing:
             return
         with self._write_lock:
-            self._duties = np.zeros(3, dtype=np.int64)  # no keepalive after this
+            self._duties = np.zeros(self.n_channels, dtype=np.int64)  # no keepalive after this
             self._hold = None
         if self._gone is None:
             for name, fields in (("STOP_ALL", {}), ("STREAM", {"enable": 0, "rate_hz": 0})):
@@ -622,8 +669,8 @@ class Rig:
                 f"board {h['board_id']:#010x}>")  # fmt: skip
 
 
-def _duties(duties) -> np.ndarray:
-    """``duties`` as 3 floats in [-1, 1], or a clear error (bools and strings refused)."""
+def _duties(duties, n: int = wire.N_CHANNELS) -> np.ndarray:
+    """``duties`` as ``n`` floats in [-1, 1], or a clear error (bools and strings refused)."""
     if isinstance(duties, (str, bytes)):
         raise TypeError(f"duties must be numbers, got a str: {duties!r}")
     items = np.asarray(duties, dtype=object).reshape(-1)
@@ -633,44 +680,10 @@ def _duties(duties) -> np.ndarray:
                 f"duties must be numbers, got a {type(x).__name__} ({x!r}) in {duties!r}"
             )
     d = np.asarray(duties, dtype=float)
-    if d.shape != (3,):
-        raise ValueError(f"duties needs 3 values (one per motor), got shape {d.shape}")
+    if d.shape != (n,):
+        raise ValueError(f"duties needs {n} values (one per motor), got shape {d.shape}")
     bad = ~(np.abs(d) <= 1.0)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"duty of motor {i + 1} must be in [-1, 1], got {float(d[i])!r}")
     return d
-
-
-def samples_from_wire(s: np.ndarray, unwrap: TimeUnwrapper) -> np.ndarray:
-    """Decoded SAMPLE payloads (:data:`wire.SAMPLE_DTYPE`) → :data:`SAMPLE_DTYPE` rows."""
-    rows = np.empty(len(s), dtype=SAMPLE_DTYPE)
-    if len(s):
-        rows["t"] = unwrap(s["t_us"])
-    rows["counts"] = s["counts"]
-    rows["motors"] = s["motors"] / wire.DUTY_FULL_SCALE
-    rows["seq"] = s["seq"]
-    rows["flags"] = s["flags"]
-    return rows
-
-
-class TimeUnwrapper:
-    """Board microseconds (uint32, wrapping every 71.6 min) → seconds since boot."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self._wraps = 0
-        self._last: int | None = None
-        self.last_t = 0.0
-
-    def __call__(self, t_us: np.ndarray) -> np.ndarray:
-        t = t_us.astype(np.int64)
-        prev = np.concatenate([[t[0] if self._last is None else self._last], t[:-1]])
-        wraps = self._wraps + np.cumsum(t < prev - (1 << 31))
-        self._wraps = int(wraps[-1])
-        self._last = int(t[-1])
-        out = (t + (wraps << 32)) * 1e-6
-        self.last_t = float(out[-1])
-        return out

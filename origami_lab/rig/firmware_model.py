@@ -3,9 +3,10 @@
 The mock (:mod:`origami_lab.rig.protocol_mock`) runs this model against the plant; the
 Arduino sketch implements the same rules in C on :file:`protocol.h`:
 
-- at boot, send HELLO (firmware name and version, protocol version, board id, ADC bits,
-  rate limits);
-- on STREAM(enable, rate), sample A0–A2 every 1/rate s on a timer and send SAMPLE;
+- at boot, send HELLO (firmware name and version, protocol version, board id, ADC bits
+  and reference, the readout chain, the channel count, rate limits);
+- on STREAM(enable, rate), sample every channel (A0–A2 on the Uno) every 1/rate s on a
+  timer and send SAMPLE;
   a rate outside [RATE_MIN_HZ, rate_max_hz(baud)] is refused with ERROR(BAD_RATE);
 - on SET_MOTORS, drive the motors; a duty beyond ±DUTY_FULL_SCALE is refused with
   ERROR(BAD_DUTY); any valid frame feeds the watchdog;
@@ -32,6 +33,7 @@ from origami_lab.rig.plant import Plant
 FIRMWARE_NAME = "origami_rig"
 FIRMWARE_VERSION = (0, 1, 0)
 ADC_BITS = 10
+ADC_REF_MV = 5000
 RATE_MIN_HZ = 1
 
 
@@ -46,6 +48,7 @@ def rate_max_hz(baudrate: int) -> int:
 
 
 SAMPLE_BYTES = wire.frame_size("SAMPLE")
+"""Bytes of a 3-channel SAMPLE frame; :attr:`FirmwareModel.sample_bytes` is the board's."""
 TX_BUFFER = 64
 """Bytes the Uno's core buffers for sending (HardwareSerial's SERIAL_TX_BUFFER_SIZE)."""
 
@@ -61,10 +64,18 @@ class FirmwareModel:
         Reported in HELLO.
     baudrate : int
         Serial speed [bit/s]; with 10 bits per byte it bounds the frames per second.
+    chain : str
+        The readout circuit HELLO declares (a key of :data:`wire.CHAINS`).
+
+    The channel count is the plant's (``plant.n_tendons``).
     """
 
-    def __init__(self, plant: Plant, board_id: int = 0x0A1B2C3D, baudrate: int = 115200) -> None:
+    def __init__(self, plant: Plant, board_id: int = 0x0A1B2C3D, baudrate: int = 115200,
+                 chain: str = "paper") -> None:  # fmt: skip
         self.plant = plant
+        self.n_channels = plant.n_tendons
+        self.chain = wire.CHAINS[chain]
+        self.sample_bytes = wire.frame_size("SAMPLE", self.n_channels)
         self.board_id = board_id & 0xFFFFFFFF
         self.byte_time = 10.0 / baudrate
         self.rate_max_hz = rate_max_hz(baudrate)
@@ -73,8 +84,9 @@ class FirmwareModel:
     def _reset(self) -> None:
         self.t = 0.0  # board time since boot [s]
         self.seq = 0
-        self.decoder = wire.Decoder(check=False)  # the board takes host frames as they come
-        self.commanded: tuple[int, int, int] = (0, 0, 0)
+        # the board takes host frames as they come
+        self.decoder = wire.Decoder(check=False, n_channels=self.n_channels)
+        self.commanded: tuple[int, ...] = (0,) * self.n_channels
         self.streaming = False
         self.rate_hz = 0
         self._next_sample = math.inf
@@ -104,7 +116,9 @@ class FirmwareModel:
             protocol=wire.PROTOCOL_VERSION,
             board_id=self.board_id,
             adc_bits=ADC_BITS,
-            n_channels=3,
+            adc_ref_mv=ADC_REF_MV,
+            chain=self.chain,
+            n_channels=self.n_channels,
             rate_min_hz=RATE_MIN_HZ,
             rate_max_hz=self.rate_max_hz,
         )
@@ -139,7 +153,7 @@ class FirmwareModel:
             self.commanded = duties
             self._watchdog = False
         elif msg.name == "STOP_ALL":
-            self.commanded = (0, 0, 0)
+            self.commanded = (0,) * self.n_channels
         elif msg.name == "STREAM":
             if not f["enable"]:
                 self.streaming, self._next_sample = False, math.inf
@@ -167,7 +181,7 @@ class FirmwareModel:
     def _t_us(self) -> int:
         return round(self.t * 1e6) & 0xFFFFFFFF
 
-    def applied(self, lim: list[int] | None = None) -> tuple[int, int, int]:
+    def applied(self, lim: list[int] | None = None) -> tuple[int, ...]:
         """Duties [1/DUTY_FULL_SCALE] on the motor pins now: the command less the end-stops.
 
         ``lim`` is :meth:`Plant.limit_list` if the caller has it already.
@@ -176,8 +190,7 @@ class FirmwareModel:
         if not any(cmd):
             return cmd
         lim = self.plant.limit_list() if lim is None else lim
-        (c0, c1, c2), (s0, s1, s2) = cmd, lim
-        return (0 if c0 * s0 > 0 else c0, 0 if c1 * s1 > 0 else c1, 0 if c2 * s2 > 0 else c2)
+        return tuple(0 if c * s > 0 else c for c, s in zip(cmd, lim, strict=True))
 
     def next_event(self, n: int = 1) -> float:
         """Board time of the ``n``-th next frame the firmware will send on its own [s].
@@ -209,27 +222,27 @@ class FirmwareModel:
 
     @staticmethod
     @functools.lru_cache(maxsize=64)
-    def _duty_fraction(applied: tuple[int, int, int]) -> tuple[float, float, float]:
+    def _duty_fraction(applied: tuple[int, ...]) -> tuple[float, ...]:
         """Duties on the pins as fractions of full scale (cached: they change rarely)."""
         return tuple(c / wire.DUTY_FULL_SCALE for c in applied)
 
     def _check_watchdog(self) -> None:
         if self.t - self._last_rx >= wire.WATCHDOG_MS * 1e-3 - 1e-12 and any(self.commanded):
-            self.commanded = (0, 0, 0)
+            self.commanded = (0,) * self.n_channels
             self._watchdog = True
 
     def _sample(self) -> bytes:
         self._k += 1
         self._next_sample = self._t_stream0 + self._k / self.rate_hz
         queued = (self._tx_free - self.t) / self.byte_time  # bytes still in the TX buffer
-        if queued + SAMPLE_BYTES > TX_BUFFER:
+        if queued + self.sample_bytes > TX_BUFFER:
             self._overrun = True
             return b""
         lim = self.plant.limit_list()
         flags = (wire.FLAG_WATCHDOG if self._watchdog else 0) | (
             wire.FLAG_OVERRUN if self._overrun else 0
         )
-        for i in range(3):
+        for i in range(self.n_channels):
             if lim[i]:
                 flags |= wire.FLAG_LIMITS[i]
         self._overrun = False

@@ -2,12 +2,17 @@
 
 Signal path, one stage per parameter class::
 
-    duty (3) ─► MotorParams: first-order speed, deadband, speed limit ─► pulley angle
+    duty (n) ─► MotorParams: first-order speed, deadband, speed limit ─► pulley angle
       ─► tendon length l_i (taut tendons, hard stops at the ends of travel)
       ─► BodyParams: configuration by eq. (3); the tip departs from PCC (uneven units)
       ─► ThreadParams: R_i = ohm/m·l + lead (per tendon), play hysteresis, thermal drift
-      ─► SensorParams: the bridge + ADC chain of :mod:`origami_lab.bridge` ─► counts (3)
-    tip ─► MocapParams: Y-up tracker frame, unknown pose, time offset, noise, occlusions
+      ─► SensorParams: the bridge + ADC chain of :mod:`origami_lab.bridge` ─► counts (n)
+
+The trackers that watch the tip and the tendons (motion capture, video) are in
+:mod:`origami_lab.rig.trackers`; they watch the truth a simulated port declares
+(:class:`origami_lab.rig.truth.TruthSource`).
+
+n, the number of tendons, is the geometry's (``BodyParams.geometry.n_tendons``).
 
 Positive duty *pulls*: motor i winds tendon i onto its pulley and shortens it. The plant
 keeps its truth (tendon lengths over time, configuration, tip) for scoring; the estimator
@@ -24,13 +29,13 @@ from __future__ import annotations
 import math
 from array import array
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from origami_lab import bridge, kinematics, mocap, thread
+from origami_lab import bridge, kinematics, thread
 from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.rig.truth import Truth
 
 
 @dataclass(frozen=True)
@@ -115,7 +120,7 @@ class ThreadParams:
 
     Parameters
     ----------
-    tendons : three ConductiveThread, or None
+    tendons : ConductiveThread per tendon, or None
         Per-tendon law ``R = ohm_per_m l + lead_ohm``. Default (None):
         :func:`origami_lab.thread.rig_tendons` for the body's geometry: each tendon reads
         the paper's own range (9.65–10.2, 9.5–10.5, 9.65–10.35 Ω, Sec. III-B) between
@@ -138,8 +143,8 @@ class ThreadParams:
     drift_k_per_sqrt_s: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.tendons is not None and len(self.tendons) != 3:
-            raise ValueError(f"tendons needs 3 threads, got {len(self.tendons)}")
+        if self.tendons is not None and len(self.tendons) < 1:
+            raise ValueError(f"tendons needs one thread per tendon, got {len(self.tendons)}")
         if self.hysteresis < 0 or self.drift_k_per_sqrt_s < 0:
             raise ValueError("hysteresis and drift_k_per_sqrt_s must be >= 0")
 
@@ -162,11 +167,20 @@ class SensorParams:
     noise_v: float = 3.0e-3
 
 
+def default_tendons(geometry: ManipulatorGeometry) -> tuple[thread.ConductiveThread, ...]:
+    """One thread per tendon of ``geometry``: :func:`origami_lab.thread.rig_tendons`, the
+    paper's three ranges (cycled for a rig with more tendons)."""
+    ranges = thread.PAPER_TENDON_RANGES
+    return thread.rig_tendons(
+        geometry.rest_length,
+        contraction=1.5 * geometry.d * np.radians(30),
+        ranges=tuple(ranges[i % len(ranges)] for i in range(geometry.n_tendons)),
+    )
+
+
 def tendon_resistance_range(body: BodyParams, threads: ThreadParams) -> tuple[float, float]:
     """Lowest and highest thread resistance [Ω] over the working range, all tendons."""
-    th = threads.tendons or thread.rig_tendons(
-        body.geometry.rest_length, contraction=1.5 * body.geometry.d * np.radians(30)
-    )
+    th = threads.tendons or default_tendons(body.geometry)
     lengths = np.array([body.geometry.min_tendon_length, body.geometry.rest_length])
     r = np.array([t.resistance(lengths) for t in th])
     return float(r.min()), float(r.max())
@@ -211,26 +225,6 @@ HISTORY_POINTS = 2**18
 A tendon at the motors' top speed (63 mm/s) needs 126 points per simulated second, so
 this holds at least 35 minutes of unbroken full-speed motion, far more of the paper's
 slow cycles; a tube at rest needs none."""
-
-
-class Truth(NamedTuple):
-    """What really happened in the plant, for scoring only.
-
-    The points are those the plant's bounded history kept (see :class:`Plant`): linear
-    interpolation between them (``np.interp``) gives the lengths at any step within
-    ``history_tolerance``; the tip and configuration are the body's at those points.
-    """
-
-    t: np.ndarray
-    """Plant time [s], shape (N,)."""
-    lengths: np.ndarray
-    """Tendon lengths [m], shape (N, 3)."""
-    config: kinematics.Config
-    """Configuration by eq. (3) of the lengths."""
-    tip: np.ndarray
-    """True tip position [m] in the base frame, shape (N, 3) (not exactly PCC)."""
-    tip_rotation: Rotation
-    """Orientation of the tip plate in the base frame, N rotations."""
 
 
 class Plant:
@@ -284,18 +278,24 @@ class Plant:
         self.l_max = g.rest_length
         self.l_min = g.min_tendon_length
         self.t = 0.0
+        n = self.n_tendons = g.n_tendons
+        """Tendons (and motors, channels): ``geometry.n_tendons``."""
         # State as Python floats: three motors are too few for numpy to pay off per step.
-        self._w = [0.0, 0.0, 0.0]  # output-shaft speeds [rad/s], + winds in
-        self._l = [self.l_max] * 3  # tendon lengths [m]
+        self._w = [0.0] * n  # output-shaft speeds [rad/s], + winds in
+        self._l = [self.l_max] * n  # tendon lengths [m]
         self._s = list(self._l)  # play-operator state: the length the thread "reads"
-        self._temp = np.zeros(3)  # thread temperature offsets [K]
-        self._driven = [0.0, 0.0, 0.0]  # target speeds of the last step [rad/s]
-        self._duty = (0.0, 0.0, 0.0)  # the duties they follow from
+        self._temp = np.zeros(n)  # thread temperature offsets [K]
+        self._driven = [0.0] * n  # target speeds of the last step [rad/s]
+        self._duty = (0.0,) * n  # the duties they follow from
         th = self.params.thread.tendons
         if th is None:
-            th = thread.rig_tendons(g.rest_length, contraction=1.5 * g.d * np.radians(30))
+            th = default_tendons(g)
+        if len(th) != n:
+            raise ValueError(
+                f"the geometry has {n} tendons but ThreadParams.tendons {len(th)} threads"
+            )
         self.tendons = th
-        """The three threads in use."""
+        """The threads in use, one per tendon."""
         self._ohm_per_m = np.array([t.ohm_per_m for t in th])
         self._lead = np.array([t.lead_ohm for t in th])
         r_grid, v_grid = self._adc_table()
@@ -327,7 +327,7 @@ class Plant:
         self._hist_t = array("d", [0.0])
         self._hist_l = array("d", self._l)
         self._hinge = list(self._l)
-        self._door = [-math.inf, math.inf] * 3
+        self._door = [-math.inf, math.inf] * n
         self._pending_t: float | None = None
         self._pending_l: list[float] = []
 
@@ -340,16 +340,16 @@ class Plant:
 
     @property
     def lengths(self) -> np.ndarray:
-        """Tendon lengths now [m], shape (3,)."""
+        """Tendon lengths now [m], shape (n_tendons,)."""
         return np.array(self._l)
 
     @property
     def speed(self) -> np.ndarray:
-        """Motor output speeds now [rad/s], shape (3,); positive winds the tendon in."""
+        """Motor output speeds now [rad/s], shape (n_tendons,); positive winds the tendon in."""
         return np.array(self._w)
 
     def step(self, dt: float, duty) -> None:
-        """Advance by ``dt`` [s] with constant motor ``duty`` (3,) in [-1, 1].
+        """Advance by ``dt`` [s] with constant motor ``duty`` (n_tendons,) in [-1, 1].
 
         Speed follows ω̇ = (ω_target − ω)/τ, integrated exactly over the step; lengths
         stop at the hard stops (and the motor stalls there).
@@ -377,7 +377,7 @@ class Plant:
             self._s[i] = min(max(self._s[i], length - h), length + h)
         drift = self.params.thread.drift_k_per_sqrt_s
         if drift > 0:
-            self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(3)
+            self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(self.n_tendons)
         self.t += dt
         self._record(self.t, self._l)
 
@@ -387,6 +387,9 @@ class Plant:
 
         Called on every step: three tendons unrolled, plain floats.
         """
+        if self.n_tendons != 3:
+            self._record_any(t, lengths)
+            return
         tp, lp = self._pending_t, self._pending_l
         self._pending_t, self._pending_l = t, lengths[:]
         if tp is None:
@@ -422,15 +425,40 @@ class Plant:
             ):  # the pending step lies on the line from the hinge to this one: drop it
                 door[:] = (lo0, hi0, lo1, hi1, lo2, hi2)
                 return
-        # Keep the pending step: it becomes the hinge of the next line.
+        self._keep(tp, lp)
+
+    def _keep(self, tp: float, lp: list[float]) -> None:
+        """Keep the pending step: it becomes the hinge of the next line."""
+        n = self.n_tendons
         self._hist_t.append(tp)
         self._hist_l.extend(lp)
         self._hinge = lp
-        self._door = [-math.inf, math.inf] * 3
+        self._door = [-math.inf, math.inf] * n
         if len(self._hist_t) >= self.history_points:  # room for the pending one as well
             drop = len(self._hist_t) // 4
             del self._hist_t[:drop]
-            del self._hist_l[: 3 * drop]
+            del self._hist_l[: n * drop]
+
+    def _record_any(self, t: float, lengths: list[float]) -> None:
+        """:meth:`_record` for any number of tendons (the same test, as a loop)."""
+        tp, lp = self._pending_t, self._pending_l
+        self._pending_t, self._pending_l = t, lengths[:]
+        if tp is None:
+            return
+        tol, t0 = self.history_tolerance, self._hist_t[-1]
+        dn, dp = t - t0, tp - t0
+        travel = self.history_max_travel
+        if all(abs(x - h) <= travel for x, h in zip(lengths, self._hinge, strict=True)):
+            door = list(self._door)
+            ok = True
+            for i, (h, p, x) in enumerate(zip(self._hinge, lp, lengths, strict=True)):
+                door[2 * i] = max(door[2 * i], (p - tol - h) / dp)
+                door[2 * i + 1] = min(door[2 * i + 1], (p + tol - h) / dp)
+                ok = ok and door[2 * i] <= (x - h) / dn <= door[2 * i + 1]
+            if ok:
+                self._door = door
+                return
+        self._keep(tp, lp)
 
     @property
     def history_size(self) -> int:
@@ -463,18 +491,18 @@ class Plant:
         return [1 if x <= lo else -1 if x >= hi else 0 for x in self._l]
 
     def limits(self) -> np.ndarray:
-        """Travel-limit switches, shape (3,): +1 fully pulled in, −1 at home, 0 free."""
+        """Travel-limit switches, shape (n_tendons,): +1 fully pulled in, −1 at home, 0 free."""
         return np.array(self.limit_list(), dtype=np.int8)
 
     def resistance(self) -> np.ndarray:
-        """Thread resistances [Ω] now, shape (3,) (hysteresis and drift included)."""
+        """Thread resistances [Ω] now, shape (n_tendons,) (hysteresis and drift included)."""
         r = self._ohm_per_m * np.array(self._s) + self._lead
         if self.params.thread.drift_k_per_sqrt_s > 0:  # else the temperatures stay 0
             r *= 1.0 + self.params.thread.tempco * self._temp
         return r
 
     def adc_volts(self) -> list[float]:
-        """The three channels' voltages at the ADC input now [V], noise included.
+        """Every channel's voltage at the ADC input now [V], noise included.
 
         The chain's noise-free input comes from a table of
         :meth:`bridge.ReadoutChain.adc_input` (interpolated, error below 1 µV), or from the
@@ -498,7 +526,7 @@ class Plant:
         return v
 
     def counts(self) -> np.ndarray:
-        """ADC counts of the three channels now (noisy, quantized), int64 (3,): the
+        """ADC counts of every channel now (noisy, quantized), int64 (n_tendons,): the
         chain's ADC applied to :meth:`adc_volts`."""
         adc = self.params.sensor.chain.adc
         return np.array([adc.code(v) for v in self.adc_volts()], dtype=np.int64)
@@ -510,18 +538,18 @@ class Plant:
         return self._normals.pop()
 
     def tip_of(self, lengths) -> tuple[kinematics.Config, np.ndarray, Rotation]:
-        """The body's true shape for tendon lengths (..., 3) [m]: (Config, tip, rotation).
+        """The body's true shape for tendon lengths (..., n_tendons) [m]: (Config, tip, rotation).
 
         The tendons obey eq. (3); the tip follows the uneven units
         (:func:`uneven_tip`), not the PCC arc.
         """
         body = self.params.body
-        cfg = kinematics.tendons_to_config(lengths, body.geometry.d)
+        cfg = kinematics.tendons_to_config(lengths, body.geometry)
         tip, rot = uneven_tip(cfg, body.link_weights)
         return cfg, tip, rot
 
     def snapshot(self) -> tuple[np.ndarray, kinematics.Config, np.ndarray]:
-        """(lengths (3,), Config, tip (3,)) now: the truth a ghost or a score needs."""
+        """(lengths (n_tendons,), Config, tip (3,)) now: the truth a ghost or a score needs."""
         lengths = self.lengths
         cfg, tip, _ = self.tip_of(lengths[None])
         return lengths, type(cfg)(*(x[0] for x in cfg)), tip[0]
@@ -533,7 +561,7 @@ class Plant:
         points were needed; it ends with the current state exactly.
         """
         t = np.array(self._hist_t)
-        lengths = np.array(self._hist_l).reshape(-1, 3)
+        lengths = np.array(self._hist_l).reshape(-1, self.n_tendons)
         if self._pending_t is not None:
             t = np.append(t, self._pending_t)
             lengths = np.vstack([lengths, self._pending_l])
@@ -576,188 +604,17 @@ def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     return tip, rot
 
 
-# ------------------------------------------------------------------------------ mocap
+# The trackers moved to origami_lab.rig.trackers (they watch a TruthSource, not a plant);
+# their names stay importable from here.
+from origami_lab.rig.trackers import (  # noqa: E402
+    MocapParams,
+    MocapTracker,
+    VideoParams,
+    VideoTracker,
+)
 
-
-@dataclass(frozen=True)
-class MocapParams:
-    """An OptiTrack-like tracker of a rigid body on the tip plate.
-
-    Parameters
-    ----------
-    rate_hz : float
-        Frame rate [Hz]. Assumption: 120 Hz, Motive's common default.
-    yaw : float
-        Unknown turn of the rig about the vertical [rad]. Assumption: 25°.
-    offset : (float, float, float)
-        Where the rig's base sits in the tracker frame [m] (x, y, z with y up).
-        Assumption: on a table 0.75 m high, off the tracker origin.
-    time_offset : float
-        Tracker clock minus rig clock [s]: the take starts this much before the rig's
-        t = 0. Assumption: 0.35 s (takes are started by hand).
-    noise : float
-        Position noise per axis [m rms]. Assumption: 0.2 mm (sub-millimetre, as OptiTrack
-        rates its rigid bodies).
-    occlusion_rate : float
-        Occlusion gaps per second [1/s]; each lasts an exponential time with mean
-        ``occlusion_mean`` [s]. Assumption: 0.2 /s and 0.15 s.
-    """
-
-    rate_hz: float = 120.0
-    yaw: float = np.radians(25.0)
-    offset: tuple[float, float, float] = (0.42, 0.75, -0.18)
-    time_offset: float = 0.35
-    noise: float = 0.2e-3
-    occlusion_rate: float = 0.2
-    occlusion_mean: float = 0.15
-
-    def to_mocap(self) -> Rotation:
-        """Rotation from the rig's base frame (z up) to the tracker frame (y up)."""
-        z_up_to_y_up = Rotation.from_matrix([[1, 0, 0], [0, 0, 1], [0, -1, 0]])
-        return Rotation.from_rotvec([0.0, self.yaw, 0.0]) * z_up_to_y_up
-
-
-class MocapTracker:
-    """Watches the plant's tip as a motion-capture system would.
-
-    Parameters
-    ----------
-    params : MocapParams
-    seed : int
-        Seeds noise and occlusions (independent of the plant's own draws).
-    """
-
-    def __init__(self, params: MocapParams | None = None, seed: int = 0) -> None:
-        self.params = MocapParams() if params is None else params
-        self.rng = np.random.default_rng([seed, 0x6D6F636170])
-
-    def observe(self, plant: Plant, name: str = "tip") -> mocap.MotiveTake:
-        """A take of ``plant``'s tip over its history, as Motive would export it.
-
-        The rigid body ``name`` carries the tip plate's pose in the tracker's Y-up frame;
-        a second one, ``base``, sits on the base plate with its pivot at the centre of the
-        tube's base and its axes along the rig's (as one sets a rigid body's pivot in
-        Motive), so :func:`origami_lab.mocap.compare_with_take` can put the take into the
-        rig's frame without fitting it to the estimate.
-        :func:`origami_lab.mocap.write_motive_csv` writes it as a CSV take.
-
-        Frames are at the tracker's rate on its own clock: frame k is at rig time
-        ``k / rate - time_offset``; before the rig's first instant the tube rests as then.
-        The take spans the plant's kept history (all of it unless more than
-        ``plant.history_points`` points were needed, see :class:`Plant`).
-        """
-        p = self.params
-        truth = plant.truth()
-        t_rig0, t_rig1 = truth.t[0], truth.t[-1]
-        n = int(np.floor((t_rig1 - t_rig0 + p.time_offset) * p.rate_hz)) + 1
-        time = np.arange(n) / p.rate_hz
-        t_rig = np.clip(time - p.time_offset + t_rig0, t_rig0, t_rig1)
-        lengths = np.stack([np.interp(t_rig, truth.t, truth.lengths[:, i]) for i in range(3)], -1)
-        _, tip, rot = plant.tip_of(lengths)
-        to_m = p.to_mocap()
-        pos = to_m.apply(tip) + np.asarray(p.offset)
-        pos = pos + p.noise * self.rng.standard_normal(pos.shape)
-        quat = (to_m * rot).as_quat()  # x, y, z, w
-        hidden = self._occlusions(time)
-        pos[hidden] = np.nan
-        quat[hidden] = np.nan
-        error = np.where(hidden, np.nan, p.noise)  # Motive's "Mean Marker Error" [m]
-        body_take = mocap.RigidBody(position=pos, rotation=quat, mean_marker_error=error)
-        # The base plate never moves and is never hidden; its markers are as noisy.
-        base_pos = np.asarray(p.offset) + p.noise * self.rng.standard_normal((n, 3))
-        base_quat = np.tile(to_m.as_quat(), (n, 1))
-        base_take = mocap.RigidBody(position=base_pos, rotation=base_quat,
-                                    mean_marker_error=np.full(n, p.noise))  # fmt: skip
-        meta = {"Take Name": "origami_lab mock", "Length Units": "Meters"}
-        return mocap.MotiveTake(
-            time=time,
-            frame=np.arange(n),
-            frame_rate=p.rate_hz,
-            rigid_bodies={name: body_take, "base": base_take},
-            meta=meta,
-        )
-
-    def _occlusions(self, time: np.ndarray) -> np.ndarray:
-        p = self.params
-        hidden = np.zeros(time.shape, dtype=bool)
-        if p.occlusion_rate <= 0 or time.size == 0:
-            return hidden
-        span = time[-1] + 1.0 / p.rate_hz
-        n = self.rng.poisson(p.occlusion_rate * span)
-        starts = self.rng.uniform(0.0, span, n)
-        ends = starts + self.rng.exponential(p.occlusion_mean, n)
-        for a, b in zip(starts, ends, strict=True):
-            hidden |= (time >= a) & (time < b)
-        return hidden
-
-
-# ------------------------------------------------------------------------------ video
-
-
-@dataclass(frozen=True)
-class VideoParams:
-    """A camera and Tracker following markers along one tendon's edge (Sec. III-B).
-
-    The paper filmed markers placed along the manipulator near the tendons and measured
-    the distances between them in Tracker. Here the markers sit where the tendon passes
-    each ring (the backbone frames), and the camera looks square-on at the plane in which
-    that tendon bends the tube, so the picture keeps the edge's true length.
-
-    Parameters
-    ----------
-    rate_hz : float
-        Video frame rate [Hz]. Assumption: 30 fps.
-    noise : float
-        Tracking noise per image coordinate [m rms]. Assumption: 0.3 mm, about a
-        pixel of a 1080p frame that spans 0.3 m.
-    time_offset : float
-        Video clock minus board clock [s]. Assumption: 0 (the two started together);
-        ``experiments.fit_tendon_map(max_lag=…)`` can find a non-zero one.
-    """
-
-    rate_hz: float = 30.0
-    noise: float = 0.3e-3
-    time_offset: float = 0.0
-
-
-class VideoTracker:
-    """Films the plant's tendon edges as the paper's calibration video did."""
-
-    def __init__(self, params: VideoParams | None = None, seed: int = 0) -> None:
-        self.params = VideoParams() if params is None else params
-        self.rng = np.random.default_rng([seed, 0x766964656F])
-
-    def observe(self, plant: Plant, tendon: int, boot_time: float = 0.0):
-        """Marker tracks along ``tendon``'s edge over the plant's (kept) history.
-
-        Parameters
-        ----------
-        plant : Plant
-        tendon : 1, 2 or 3
-        boot_time : float
-            Plant time at which the board booted (``ser.boot_time``), so the video's
-            times are on the board's clock (plus ``time_offset``).
-
-        Returns
-        -------
-        (t, tracks)
-            Frame times [s] and ``{"marker k": {"x": (N,), "y": (N,)}}`` [m] in the
-            image plane (x along the bending direction, y up), ready for
-            :func:`origami_lab.mocap.write_tracker`.
-        """
-        if tendon not in (1, 2, 3):
-            raise ValueError(f"tendon must be 1, 2 or 3, got {tendon!r}")
-        p = self.params
-        truth = plant.truth()
-        g = plant.params.body.geometry
-        t = np.arange(truth.t[0], truth.t[-1], 1.0 / p.rate_hz)
-        lengths = np.stack([np.interp(t, truth.t, truth.lengths[:, i]) for i in range(3)], -1)
-        cfg = kinematics.tendons_to_config(lengths, g.d)
-        points = kinematics.tendon_paths(cfg, g)[:, :, tendon - 1, :]  # (N, n+1, xyz)
-        beta = g.tendon_angles[tendon - 1]
-        u = points[..., 0] * np.cos(beta) + points[..., 1] * np.sin(beta)
-        v = points[..., 2]
-        u = u + p.noise * self.rng.standard_normal(u.shape)
-        v = v + p.noise * self.rng.standard_normal(v.shape)
-        tracks = {f"marker {k + 1}": {"x": u[:, k], "y": v[:, k]} for k in range(u.shape[1])}
-        return t - boot_time + p.time_offset, tracks
+__all__ = [
+    "BodyParams", "MocapParams", "MocapTracker", "MotorParams", "Plant", "PlantParams",
+    "SensorParams", "ThreadParams", "Truth", "VideoParams", "VideoTracker",
+    "amplified_sensor", "tendon_resistance_range", "uneven_tip",
+]  # fmt: skip

@@ -5,7 +5,8 @@
     import origami_lab.rig  # registers mock:// and replay:// with pyserial
     ser = serial.serial_for_url("mock://?seed=1&speed=max")
 
-URL options (all optional):
+URL options (all optional; ``seed``, ``speed``, ``noise``, ``chain`` and ``tendons``
+mean the same on every simulated rig, :mod:`origami_lab.rig.urls`):
 
 ``seed=INT``
     Seeds the plant, the faults and the board id (default 0).
@@ -14,6 +15,9 @@ URL options (all optional):
     time advances only as the host reads -- each read that finds nothing waiting runs the
     simulation to the next frame the board sends (or by the read timeout when the board
     is silent). Deterministic for a seed and a command sequence.
+``tendons=N``
+    N tendons evenly spaced from +y (default 3, the paper's): the plant, the firmware
+    model and HELLO's ``n_channels`` follow.
 ``drop=P``, ``corrupt=P``
     Probability per byte, in each direction, that a byte is lost or replaced by a random
     one (the decoders must cope).
@@ -30,83 +34,67 @@ URL options (all optional):
     The readout behind the threads: ``paper`` (default), the paper's bridge straight
     into the Uno; ``amplified``, the kit's recommended circuit of hardware/bridge.md
     (3.3 V bridges, an AD623 per tendon; :func:`~origami_lab.rig.plant.amplified_sensor`).
+    HELLO declares it, and ``open_rig`` decodes with it.
 
-The truth, for scoring only, is ``ser.plant`` (a :class:`~origami_lab.rig.plant.Plant`;
-``ser.plant.truth()``) and ``ser.boot_time`` (plant time [s] at which the board booted,
-so board time ``t`` is plant time ``t + boot_time``). Through the driver::
+The truth, for scoring only, is declared as ``ser.truth_source`` (a
+:class:`~origami_lab.rig.truth.TruthSource` on the board's clock). Through the driver::
 
     with rig.open_rig("mock://?seed=1&speed=max") as r:
         ...
-        truth = r.serial.plant.truth()                      # t, lengths, config, tip
-        take = MocapTracker(seed=1).observe(r.serial.plant)  # simulated OptiTrack take
-        mocap.write_motive_csv("take.csv", take)              # origami_lab.mocap
+        now = r.truth()                                      # t, lengths, config, tip
+        take = MocapTracker(seed=1).observe(r.truth_source)  # simulated OptiTrack take
+        mocap.write_motive_csv("take.csv", take)             # origami_lab.mocap
 
-(:class:`~origami_lab.rig.plant.MocapTracker` has its own Y-up frame, pose, clock offset,
-noise and occlusions; the estimator must never read the truth.)
+(:class:`~origami_lab.rig.trackers.MocapTracker` has its own Y-up frame, pose, clock
+offset, noise and occlusions; the estimator must never read the truth.)
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import threading
 import time
-import urllib.parse
 
 import numpy as np
 from serial.serialutil import PortNotOpenError, SerialException
 
-from origami_lab.rig.firmware_model import SAMPLE_BYTES, FirmwareModel
+from origami_lab.geometry import even_tendon_angles
+from origami_lab.rig import urls
+from origami_lab.rig.firmware_model import FirmwareModel
 from origami_lab.rig.plant import Plant, PlantParams, amplified_sensor
+from origami_lab.rig.truth import TruthSource
 from origami_lab.rig.virtual import VirtualLine
 
-_OPTIONS = (
-    "seed", "speed", "drop", "corrupt", "disconnect_after", "reset_on_open", "noise", "chain",
-)  # fmt: skip
-_CHAINS = ("paper", "amplified")
+OPTIONS = {
+    **urls.COMMON,
+    "drop": urls.PROBABILITY,
+    "corrupt": urls.PROBABILITY,
+    "disconnect_after": urls.TIME,
+    "reset_on_open": urls.Option(0.0, urls.TIME.parse, urls.TIME.expected),
+}
+"""The options ``mock://`` takes (:mod:`origami_lab.rig.urls` says what each means)."""
 _MAX_IDLE_STEP = 0.05
 """At speed=max, how far one empty read advances a silent board [s] when no timeout is set."""
 
 
 def _parse(url: str) -> dict:
-    parts = urllib.parse.urlsplit(url)
-    if parts.scheme != "mock":
-        raise SerialException(f"expected a mock://?... URL, got {url!r}")
-    if parts.netloc or parts.path:
-        raise SerialException(f"{url}: options go after '?', as in mock://?seed=1&speed=max")
-    opts: dict = {"seed": 0, "speed": 1.0, "drop": 0.0, "corrupt": 0.0,
-                  "disconnect_after": None, "reset_on_open": 0.0, "noise": None,
-                  "chain": "paper"}  # fmt: skip
-    for key, values in urllib.parse.parse_qs(parts.query, keep_blank_values=True).items():
-        if key not in _OPTIONS:
-            raise SerialException(f"{url}: unknown option {key!r}, expected one of {_OPTIONS}")
-        v = values[-1]
-        try:
-            if key == "seed":
-                opts[key] = int(v)
-            elif key == "speed" and v == "max":
-                opts[key] = None
-            elif key == "chain":
-                if v not in _CHAINS:
-                    raise ValueError
-                opts[key] = v
-            else:
-                opts[key] = float(v)
-        except ValueError:
-            what = f"one of {_CHAINS}" if key == "chain" else "a number"
-            raise SerialException(f"{url}: option {key}={v!r} is not {what}") from None
-    for key in ("drop", "corrupt"):
-        if not 0 <= opts[key] <= 1:
-            raise SerialException(f"{url}: {key} is a probability in [0, 1], got {opts[key]}")
-    if opts["speed"] is not None and not 0 < opts["speed"] < math.inf:
-        raise SerialException(f"{url}: speed must be > 0 and finite, or 'max', got {opts['speed']}")
-    if opts["seed"] < 0:
-        raise SerialException(f"{url}: seed must be a whole number >= 0, got {opts['seed']}")
-    for key, what in (("reset_on_open", "a time >= 0 [s]"), ("disconnect_after", "a time >= 0 [s]"),
-                      ("noise", "a noise level >= 0 [V rms]")):  # fmt: skip
-        if opts[key] is not None and not 0 <= opts[key] < math.inf:
-            raise SerialException(f"{url}: {key} must be {what}, got {opts[key]}")
-    return opts
+    return urls.parse_url(url, "mock", OPTIONS)[1]
+
+
+def plant_params(tendons: int = 3, chain: str = "paper", noise: float | None = None) -> PlantParams:
+    """The plant behind a simulated rig's URL options: ``tendons`` evenly spaced
+    (the paper's three by default), the ``chain`` readout, the ADC ``noise`` [V rms]."""
+    params = PlantParams()
+    if tendons != len(params.body.geometry.tendon_angles):
+        g = dataclasses.replace(params.body.geometry, tendon_angles=even_tendon_angles(tendons))
+        params = dataclasses.replace(params, body=dataclasses.replace(params.body, geometry=g))
+    if chain == "amplified":
+        params = dataclasses.replace(params, sensor=amplified_sensor(params))
+    if noise is not None:
+        params = dataclasses.replace(
+            params, sensor=dataclasses.replace(params.sensor, noise_v=noise)
+        )
+    return params
 
 
 class Serial(VirtualLine):
@@ -121,24 +109,20 @@ class Serial(VirtualLine):
             raise SerialException("Port must be configured before it can be used.")
         o = _parse(self._port)
         self.options = o
-        params = PlantParams()
-        if o["chain"] == "amplified":
-            params = dataclasses.replace(params, sensor=amplified_sensor(params))
-        if o["noise"] is not None:
-            params = dataclasses.replace(
-                params, sensor=dataclasses.replace(params.sensor, noise_v=o["noise"])
-            )
-        self.plant = Plant(params, seed=o["seed"])
+        self.plant = Plant(plant_params(o["tendons"], o["chain"], o["noise"]), seed=o["seed"])
         seeds = np.random.SeedSequence([o["seed"], 0x6D6F636B]).spawn(3)
         self._rng_up, self._rng_down = (np.random.default_rng(s) for s in seeds[:2])
         board_id = int(np.random.default_rng(seeds[2]).integers(1, 2**32))
-        self.firmware = FirmwareModel(self.plant, board_id=board_id, baudrate=self._baudrate)
+        self.firmware = FirmwareModel(self.plant, board_id=board_id, baudrate=self._baudrate,
+                                      chain=o["chain"])  # fmt: skip
         self.paced_by_reader = o["speed"] is None
         self._lock = threading.Lock()
         self._out = bytearray()
         self._t_sim = 0.0  # plant time [s]
         self._wall0 = time.monotonic()
         self.boot_time = o["reset_on_open"]
+        self.truth_source = TruthSource(self.plant, lock=self._lock, boot_time=self.boot_time)
+        """The plant's truth, declared (the driver's :meth:`Rig.truth`)."""
         self._booted = False
         self._gone = False
         self.is_open = True
@@ -150,7 +134,8 @@ class Serial(VirtualLine):
         super().close()
 
     def truth_now(self):
-        """(lengths (3,), Config, tip (3,)) of the plant now, for scoring and ghosts only.
+        """(lengths (n,), Config, tip (3,)) of the plant now, for scoring and ghosts only
+        (through the driver: :meth:`Rig.truth`).
 
         Read under the lock the simulation steps under, so a reader thread stepping the
         plant can never hand out half-updated lengths.
@@ -179,10 +164,10 @@ class Serial(VirtualLine):
         if not self._booted:
             boot = self.boot_time
             if t < boot:
-                self.plant.step(t - self.plant.t, np.zeros(3))
+                self.plant.step(t - self.plant.t, np.zeros(self.plant.n_tendons))
                 self._t_sim = max(self._t_sim, t)
                 return
-            self.plant.step(boot - self.plant.t, np.zeros(3))
+            self.plant.step(boot - self.plant.t, np.zeros(self.plant.n_tendons))
             self._booted = True
             self._emit(self.firmware.boot())
         self._emit(self.firmware.run_until(t - self.boot_time if board_t is None else board_t))
@@ -233,7 +218,7 @@ class Serial(VirtualLine):
                         sim_deadline = self._t_sim + (_MAX_IDLE_STEP if not timeout else timeout)
                     if len(self._out) < size:
                         # run to the last SAMPLE that still fits in ``size``, in one go
-                        frames = max(1, (size - len(self._out)) // SAMPLE_BYTES)
+                        frames = max(1, (size - len(self._out)) // self.firmware.sample_bytes)
                         nxt = self.firmware.next_event(frames)
                         if self._booted and nxt + self.boot_time <= sim_deadline:
                             self._advance(max(nxt + self.boot_time, self._t_sim), nxt)

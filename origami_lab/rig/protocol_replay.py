@@ -1,78 +1,35 @@
 """``replay://PATH[?speed=1|N|max]`` -- a recording played back as if it were the rig.
 
-The port first says the recorded HELLO, then gives the recorded bytes: at the pace of
+The port first says the recorded HELLO, then gives the recorded bytes (a recording of
+protocol 1, from before the board declared its channels and readout, rewritten in the
+current layout by :func:`origami_lab.rig.wire.upgrade_v1` as it is read): at the pace of
 the board's own time stamps (``speed=1``, the default), N times faster, or as fast as the
 host reads (``speed=max``). Commands written to it are accepted and ignored (a recording
 cannot be steered). When every byte has been read the port reports itself disconnected,
 so :meth:`Rig.read` raises :class:`~origami_lab.rig.RigDisconnected` ("end of
-recording") once the last sample has been handed out.
+recording") once the last sample has been handed out. A recording carries no truth:
+:meth:`Rig.truth` is None.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-import urllib.parse
 
 import numpy as np
-from cobs import cobs
 from serial.serialutil import PortNotOpenError, SerialException
 
-from origami_lab.rig import wire
+from origami_lab.rig import urls, wire
 from origami_lab.rig.recording import RecordingError, read_header
 from origami_lab.rig.virtual import VirtualLine
 
-_SAMPLE_PIECE = wire.frame_size("SAMPLE") - 1
+OPTIONS = {"speed": urls.SPEED}
+"""The options ``replay://`` takes (:mod:`origami_lab.rig.urls`: ``speed`` as everywhere)."""
 
 
 def _parse(url: str) -> tuple[str, float | None]:
-    if not url.lower().startswith("replay://"):
-        raise SerialException(f"expected replay://PATH, got {url!r}")
-    path, _, query = url[len("replay://") :].partition("?")
-    speed: float | None = 1.0
-    for key, values in urllib.parse.parse_qs(query, keep_blank_values=True).items():
-        if key != "speed":
-            raise SerialException(f"{url}: unknown option {key!r}, expected 'speed'")
-        v = values[-1]
-        try:
-            speed = None if v == "max" else float(v)
-        except ValueError:
-            raise SerialException(f"{url}: speed must be a number or 'max', got {v!r}") from None
-        if speed is not None and not speed > 0:
-            raise SerialException(f"{url}: speed must be > 0, got {speed}")
-    if not path:
-        raise SerialException(f"{url}: no recording path after replay://")
-    return urllib.parse.unquote(path), speed
-
-
-def _frame_times(body: bytes) -> tuple[np.ndarray, np.ndarray, int]:
-    """End offset (after the delimiter) and board time [s] of every frame in ``body``,
-    and how many of them are SAMPLE frames."""
-    pieces = body.split(b"\x00")
-    ends = np.cumsum([len(p) + 1 for p in pieces])
-    ends[-1] = min(ends[-1], len(body))
-    t = np.full(len(pieces), np.nan)
-    for i, p in enumerate(pieces):
-        if len(p) == _SAMPLE_PIECE:
-            try:
-                payload = cobs.decode(p)
-            except cobs.DecodeError:
-                continue
-            if payload[1] == wire.SAMPLE.code:
-                t[i] = int.from_bytes(payload[4:8], "little") * 1e-6
-    # Unwrap the 32-bit microsecond clock and let other frames take the previous time.
-    valid = ~np.isnan(t)
-    if valid.any():
-        tv = t[valid]
-        wraps = np.cumsum(np.concatenate([[0], np.diff(tv) < -2147.0]))
-        t[valid] = tv + wraps * 2**32 * 1e-6
-        first = np.flatnonzero(valid)[0]
-        t[:first] = t[first]
-        idx = np.maximum.accumulate(np.where(valid, np.arange(len(t)), 0))
-        t = t[idx]
-    else:
-        t[:] = 0.0
-    return ends, t - t[0], int(valid.sum())
+    path, opts = urls.parse_url(url, "replay", OPTIONS, path=True)
+    return path, opts["speed"]
 
 
 class Serial(VirtualLine):
@@ -88,14 +45,16 @@ class Serial(VirtualLine):
             self.header, body = read_header(path)
         except RecordingError as e:
             raise SerialException(str(e)) from e
-        h = self.header["hello"]
+        h = dict(self.header["hello"])
+        if h.get("protocol") == 1:  # an old recording: read_header rewrote its frames
+            h["protocol"] = wire.PROTOCOL_VERSION
         try:
             fields = {f.name: h[f.name] for f in wire.MESSAGES["HELLO"].fields if f.name in h}
             hello = wire.encode("HELLO", 0, **fields)
         except ValueError as e:
             raise SerialException(f"{path}: the header's 'hello' is not the rig's: {e}") from None
         self._data = hello + body
-        ends, t, self._n_samples = _frame_times(body)
+        ends, t, self._n_samples = wire.sample_times(body)
         self._ends = np.concatenate([[len(hello)], ends + len(hello)])
         self._times = np.concatenate([[0.0], t])
         self._pos = 0

@@ -8,8 +8,10 @@ A recording file is
    starting at a frame boundary.
 
 Keeping the wire bytes, not a table, means a replay goes through the very decoder a live
-rig does, and a crash costs at most the frame being written: everything before the last
-0x00 on disk decodes. :class:`Recorder` writes in chunks (every ``flush_s`` seconds or
+rig does (the header's ``protocol`` says which layout; version 1's frames are rewritten in
+the current one by :func:`origami_lab.rig.wire.upgrade_v1` as they are read), and a
+crash costs at most the frame being written: everything before the last 0x00 on disk
+decodes. :class:`Recorder` writes in chunks (every ``flush_s`` seconds or
 64 KiB), each followed by ``flush()`` so a ``kill -9`` of the writer loses only what was
 not yet flushed (``fsync=True`` also survives a power cut).
 
@@ -220,7 +222,16 @@ def read_header(path) -> tuple[dict, bytes]:
             body = f.read()
         except OSError as e:
             raise RecordingError(f"{path}: cannot read the recording ({e.strerror or e})") from e
+    if _protocol(header) == 1:
+        body = wire.upgrade_v1(body)
     return header, body
+
+
+def _protocol(header: dict) -> int:
+    """The wire protocol a recording's bytes are in (1 for files from before it was kept
+    in the header's ``hello``, as its ``protocol``)."""
+    p = header.get("protocol", header["hello"].get("protocol", 1))
+    return p if isinstance(p, int) and not isinstance(p, bool) else 1
 
 
 class Recording(NamedTuple):
@@ -229,7 +240,8 @@ class Recording(NamedTuple):
     header: dict
     """The JSON header: ``hello``, ``calibration``, ``schedule``, ``url``, ``started_utc``."""
     samples: np.ndarray
-    """Every intact SAMPLE, :data:`origami_lab.rig.SAMPLE_DTYPE`."""
+    """Every intact SAMPLE, ``wire.sample_dtype(hello["n_channels"])`` (the rows
+    :meth:`Rig.read` gives)."""
     stats: dict
     """The decoder's counters (a crash shows as at most one damaged frame at the end)."""
 
@@ -244,14 +256,17 @@ def read_recording(path, *, progress: bool = True) -> Recording:
     damaged, or not one frame decodes from more than a frame's worth of bytes after the
     header (garbage, not a writer interrupted in its first frame).
     """
-    from origami_lab.rig.driver import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
-
     path = Path(path)
     with _open(path) as f:
         header = _header(path, f)
         left = os.fstat(f.fileno()).st_size - f.tell()
-        rows = np.empty(left // (wire.frame_size("SAMPLE")) + 1, dtype=SAMPLE_DTYPE)
-        n, dec, unwrap = 0, wire.Decoder(), TimeUnwrapper()
+        n_ch = header["hello"].get("n_channels", wire.N_CHANNELS)
+        n_ch = n_ch if isinstance(n_ch, int) and 1 <= n_ch <= wire.MAX_CHANNELS else 3
+        dtype = wire.sample_dtype(n_ch)
+        rows = np.empty(left // (wire.frame_size("SAMPLE", n_ch)) + 1, dtype=dtype)
+        n, dec, unwrap = 0, wire.Decoder(n_channels=n_ch), wire.TimeUnwrapper()
+        old = _protocol(header) == 1
+        carry = b""  # an old recording is rewritten frame by frame: keep the torn end
         bar = tqdm(total=left, desc=f"reading {path.name}", unit="B", unit_scale=True,
                    delay=2.0, leave=False, disable=not progress)  # fmt: skip
         while True:
@@ -260,11 +275,17 @@ def read_recording(path, *, progress: bool = True) -> Recording:
             except OSError as e:
                 raise RecordingError(f"{path}: cannot read the recording ({e.strerror})") from e
             # the final delimiter reports a torn last frame instead of keeping it
-            got = dec.feed(chunk if chunk else b"\x00").samples
+            data = chunk if chunk else b"\x00"
+            if old and chunk:
+                head, sep, carry = (carry + chunk).rpartition(b"\x00")
+                data = wire.upgrade_v1(head) + sep
+            elif old:
+                data, carry = wire.upgrade_v1(carry) + b"\x00", b""
+            got = dec.feed(data).samples
             if len(got):
                 if n + len(got) > len(rows):  # the file grew while read: a live recording
-                    rows = np.concatenate([rows, np.empty(len(got) + n, SAMPLE_DTYPE)])
-                rows[n : n + len(got)] = samples_from_wire(got, unwrap)
+                    rows = np.concatenate([rows, np.empty(len(got) + n, dtype)])
+                rows[n : n + len(got)] = wire.samples_from_wire(got, unwrap)
                 n += len(got)
             bar.update(len(chunk))
             if not chunk:

@@ -37,6 +37,13 @@ URL options (all optional):
     Lock-step period of the plant [µs of board time] (default 1000).
 ``noise=V``
     ADC input noise [V rms], replacing the plant's default.
+``chain=paper | amplified``
+    The readout circuit: the plant's, and the one the firmware is built to declare in
+    HELLO (``make CHAIN=AMPLIFIED``).
+``firmware=PATH``
+    Run this ELF instead of building the repository's firmware. The source that is built
+    otherwise is ``$ORIGAMI_LAB_FIRMWARE_DIR`` (default ``hardware/firmware`` of the
+    repository), the harness ``$ORIGAMI_LAB_SIM_DIR`` (default ``hardware/sim``).
 ``bootloader=1``
     The Uno's real bootloader, Optiboot (:data:`OPTIBOOT_HEX`, from arduino-core-avr), at
     0x7E00 with the chip starting there as the Uno's BOOTRST fuse makes it. It listens
@@ -50,8 +57,9 @@ URL options (all optional):
     something is flashed).
 
 The baud rate the port is opened with picks the firmware build (115,200 or 1,000,000).
-Behind the port: ``ser.harness`` (:class:`Harness`), ``ser.plant`` (the truth, for
-scoring only, or None).
+Behind the port: ``ser.harness`` (:class:`Harness`); the truth, for scoring only, is
+declared as ``ser.truth_source`` (None with ``plant=0``), which the driver hands out as
+:meth:`Rig.truth`.
 
 As on the Uno, asserting DTR (``ser.dtr = True`` after ``False``) resets the chip: the
 auto-reset capacitor from the USB chip's DTR to RESET turns the edge into a short pulse.
@@ -61,12 +69,11 @@ Opening the port does not: the chip boots once the port is open. RTS is not wire
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import fcntl
+import os
 import shutil
 import subprocess
 import threading
-import urllib.parse
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
@@ -76,9 +83,15 @@ import numpy as np
 from serial import serialposix
 from serial.serialutil import SerialException
 
+from origami_lab.rig import urls
+
 REPO = Path(__file__).resolve().parents[2]
-FIRMWARE_DIR = REPO / "hardware" / "firmware"
-SIM_DIR = REPO / "hardware" / "sim"
+FIRMWARE_DIR = Path(os.environ.get("ORIGAMI_LAB_FIRMWARE_DIR") or REPO / "hardware" / "firmware")
+"""The firmware's source (its Makefile and ``origami_rig/``): ``$ORIGAMI_LAB_FIRMWARE_DIR``
+if set, else the repository's ``hardware/firmware``. ``sim://?firmware=PATH.elf`` runs a
+firmware built elsewhere instead of building this one."""
+SIM_DIR = Path(os.environ.get("ORIGAMI_LAB_SIM_DIR") or REPO / "hardware" / "sim")
+"""The simavr harness's source: ``$ORIGAMI_LAB_SIM_DIR``, else ``hardware/sim``."""
 APT_PACKAGES = (
     "gcc-avr", "avr-libc", "arduino-core-avr", "arduino-mk", "libsimavr-dev",
     "libsimavrparts1", "make", "gcc", "libc6-dev",
@@ -163,8 +176,9 @@ def _require_tools(what: str, tools: tuple[str, ...] = TOOLS) -> None:
         )
 
 
-def build_firmware(baudrate: int = 115200) -> Path:
-    """Build the firmware for ``baudrate`` if it is missing or stale; return its ELF.
+def build_firmware(baudrate: int = 115200, chain: str = "paper") -> Path:
+    """Build the firmware for ``baudrate`` and readout ``chain`` (the one its HELLO
+    declares) if it is missing or stale; return its ELF.
 
     The Intel-hex file for flashing sits beside it (``origami_rig.hex``).
 
@@ -177,16 +191,19 @@ def build_firmware(baudrate: int = 115200) -> Path:
     if baudrate not in BAUDRATES:
         raise ValueError(f"the firmware is built for {BAUDRATES} baud, got {baudrate!r}")
     _require_tools("building the firmware", TOOLS[:3])
-    elf = FIRMWARE_DIR / "build" / f"uno-{baudrate}" / "origami_rig.elf"
+    extra = [] if chain == "paper" else [f"CHAIN={chain.upper()}"]
+    suffix = "" if chain == "paper" else f"-{chain.upper()}"
+    elf = FIRMWARE_DIR / "build" / f"uno-{baudrate}{suffix}" / "origami_rig.elf"
     sources = [FIRMWARE_DIR / "Makefile", *sorted((FIRMWARE_DIR / "origami_rig").iterdir())]
     with _build_lock():
         if _stale(elf, sources) or _stale(elf.with_suffix(".hex"), sources):
-            _make(FIRMWARE_DIR, f"BAUD={baudrate}")
+            _make(FIRMWARE_DIR, f"BAUD={baudrate}", *extra)
     return elf
 
 
-def build(baudrate: int = 115200) -> tuple[Path, Path]:
-    """Build the firmware for ``baudrate`` and the harness if they are missing or stale.
+def build(baudrate: int = 115200, chain: str = "paper") -> tuple[Path, Path]:
+    """Build the firmware for ``baudrate`` and ``chain`` and the harness if they are
+    missing or stale.
 
     Returns
     -------
@@ -198,11 +215,13 @@ def build(baudrate: int = 115200) -> tuple[Path, Path]:
     SimUnavailable
         As :func:`build_firmware`.
     """
-    elf = build_firmware(baudrate)
+    elf = build_firmware(baudrate, chain)
     _require_tools("sim://")
     harness = SIM_DIR / "build" / "origami_sim"
     with _build_lock():
-        if _stale(harness, [SIM_DIR / "Makefile", SIM_DIR / "origami_sim.c"]):
+        sources = [SIM_DIR / "Makefile", SIM_DIR / "origami_sim.c",
+                   FIRMWARE_DIR / "origami_rig" / "protocol.h"]  # fmt: skip
+        if _stale(harness, sources):
             _make(SIM_DIR)
     return elf, harness
 
@@ -492,34 +511,22 @@ class PlantLink:
 # ----------------------------------------------------------------------------- URL
 
 
+OPTIONS = {
+    "seed": urls.SEED,
+    "speed": urls.SPEED,
+    "noise": urls.NOISE,
+    "chain": urls.CHAIN,
+    "plant": urls.Option(1, urls.SEED.parse, "must be 0 or 1"),
+    "step_us": urls.Option(1000, urls.SEED.parse, "must be a whole number of µs >= 10"),
+    "bootloader": urls.Option(0, urls.SEED.parse, "must be 0 or 1"),
+    "app": urls.Option("firmware", urls.choice("firmware", "erased"), "must be firmware or erased"),
+    "firmware": urls.Option(None, str, "a path to an ELF"),
+}
+"""The options ``sim://`` takes (:mod:`origami_lab.rig.urls`)."""
+
+
 def _parse(url: str) -> dict:
-    parts = urllib.parse.urlsplit(url)
-    if parts.scheme != "sim":
-        raise SerialException(f"expected a sim://?... URL, got {url!r}")
-    opts: dict = {"seed": 0, "speed": 1.0, "plant": 1, "step_us": 1000, "noise": None,
-                  "bootloader": 0, "app": "firmware"}  # fmt: skip
-    for key, values in urllib.parse.parse_qs(parts.query, keep_blank_values=True).items():
-        if key not in opts:
-            raise SerialException(f"{url}: unknown option {key!r}, expected one of {list(opts)}")
-        v = values[-1]
-        try:
-            if key == "speed":
-                opts[key] = 0.0 if v == "max" else float(v)
-                if v != "max" and not opts[key] > 0:
-                    raise ValueError
-            elif key == "noise":
-                opts[key] = float(v)
-            elif key == "app":
-                if v not in ("firmware", "erased"):
-                    raise ValueError
-                opts[key] = v
-            else:
-                opts[key] = int(v)
-        except ValueError:
-            raise SerialException(
-                f"{url}: option {key}={v!r} is not valid (a number; speed: > 0 or 'max'; "
-                "app: firmware or erased)"
-            ) from None
+    opts = urls.parse_url(url, "sim", OPTIONS)[1]
     if opts["step_us"] < 10:
         raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
     if opts["app"] == "erased" and not opts["bootloader"]:
@@ -538,7 +545,12 @@ class Serial(serialposix.Serial):
         o = _parse(self._port)
         self.options = o
         self.paced_by_reader = False
-        elf, executable = build(self._baudrate if self._baudrate in BAUDRATES else 115200)
+        elf, executable = build(self._baudrate if self._baudrate in BAUDRATES else 115200,
+                                o["chain"])  # fmt: skip
+        if o["firmware"] is not None:
+            elf = Path(o["firmware"])
+            if not elf.is_file():
+                raise SimUnavailable(f"{self._port}: no firmware ELF at {elf}")
         bootloader = None
         if o["bootloader"]:
             bootloader = OPTIBOOT_HEX
@@ -548,20 +560,21 @@ class Serial(serialposix.Serial):
                 )
             if o["app"] == "erased":
                 elf = None
-        self.harness = Harness(elf, executable, pace=o["speed"], paused=True,
+        pace = 0.0 if o["speed"] is None else o["speed"]  # max: as fast as the host allows
+        self.harness = Harness(elf, executable, pace=pace, paused=True,
                                bootloader=bootloader)  # fmt: skip
         self.plant = None
+        self.truth_source = None
         try:
             if o["plant"]:
-                from origami_lab.rig.plant import Plant, PlantParams
+                from origami_lab.rig.plant import Plant
+                from origami_lab.rig.protocol_mock import plant_params
+                from origami_lab.rig.truth import TruthSource
 
-                params = PlantParams()
-                if o["noise"] is not None:
-                    params = dataclasses.replace(
-                        params, sensor=dataclasses.replace(params.sensor, noise_v=o["noise"])
-                    )
+                params = plant_params(chain=o["chain"], noise=o["noise"])
                 self.plant = Plant(params, seed=o["seed"])
                 self.link = PlantLink(self.harness, self.plant, o["step_us"])
+                self.truth_source = TruthSource(self.plant, lock=self.link.lock)
             url, self.portstr = self._port, self.harness.pty
             self._dtr_line = self._dtr_state  # opening is no edge: the chip boots below
             try:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import binascii
+import functools
 import struct
 import sys
 from dataclasses import dataclass
@@ -34,8 +35,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from cobs import cobs
 
-PROTOCOL_VERSION = 1
-"""Bumped whenever a layout in :data:`MESSAGES` changes."""
+PROTOCOL_VERSION = 2
+"""Bumped whenever a layout in :data:`MESSAGES` changes. 2: the channel count is the
+board's (HELLO ``n_channels`` sizes SAMPLE and SET_MOTORS), HELLO declares the readout
+(``adc_ref_mv``, ``chain``), ``flags`` is 16 bits with a limit bit per channel."""
 
 CRC_NAME = "CRC-16/CCITT-FALSE"
 CRC_INIT = 0xFFFF
@@ -69,6 +72,8 @@ class Field:
     ctype: str
     count: int = 1
     doc: str = ""
+    per_channel: bool = False
+    """One value per channel: ``count`` is the table's channel count."""
 
 
 @dataclass(frozen=True)
@@ -124,25 +129,61 @@ class MessageSpec:
         return np.dtype(items)
 
 
+N_CHANNELS = 3
+"""The default channel count: the paper's three tendons. A board declares its own in
+HELLO (``n_channels``); SAMPLE and SET_MOTORS carry one value per channel."""
+MAX_CHANNELS = 8
+"""Most channels a board may declare (the flags word has a limit bit for each)."""
+
+CHAINS = {"unknown": 0, "paper": 1, "amplified": 2}
+"""Readout circuit ids a HELLO may declare (``chain``): 0 says nothing (a board that does
+not know), ``paper`` the paper's bridge straight into the ADC, ``amplified`` the kit's
+3.3 V bridge and AD623 per tendon (hardware/bridge.md). The host builds its
+counts → ohms chain from it: :func:`origami_lab.rig.readout.chain_for_hello`."""
+CHAIN_NAMES = {code: name for name, code in CHAINS.items()}
+
 _F = Field
-MESSAGES: dict[str, MessageSpec] = {
-    m.name: m
-    for m in (
+
+
+def _hello_fields(version: int) -> tuple[Field, ...]:
+    head = (
+        _F("firmware", "char", 12, "firmware name, NUL-padded ASCII"),
+        _F("fw_version", "uint8_t", 3, "major, minor, patch"),
+        _F("protocol", "uint8_t", 1, "PROTOCOL_VERSION the firmware speaks"),
+        _F("board_id", "uint32_t", 1, "serial number of the board"),
+        _F("adc_bits", "uint8_t", 1, "ADC resolution [bits]"),
+    )
+    readout = (
+        _F("adc_ref_mv", "uint16_t", 1, "ADC reference voltage [mV]"),
+        _F("chain", "uint8_t", 1, "readout circuit behind the ADC: CHAIN_* id"),
+    )
+    tail = (
+        _F("n_channels", "uint8_t", 1, "number of tendon channels, ORIGAMI_N_CHANNELS"),
+        _F("rate_min_hz", "uint16_t", 1, "slowest stream rate [Hz]"),
+        _F("rate_max_hz", "uint16_t", 1, "fastest stream rate [Hz]"),
+    )
+    return head + (readout if version >= 2 else ()) + tail
+
+
+@functools.lru_cache(maxsize=32)
+def message_table(n_channels: int = N_CHANNELS, version: int = PROTOCOL_VERSION
+                  ) -> dict[str, MessageSpec]:  # fmt: skip
+    """The message table of a board with ``n_channels`` channels, in protocol ``version``.
+
+    Only SAMPLE and SET_MOTORS depend on the channel count (one value per channel).
+    Version 1 (recordings made before 2, always 3 channels) had no ``adc_ref_mv`` and
+    ``chain`` in HELLO and an 8-bit ``flags`` (:data:`FLAGS_V1`); :func:`upgrade_v1`
+    rewrites its frames in the current layout.
+    """
+    n = int(n_channels)
+    if not 1 <= n <= MAX_CHANNELS:
+        raise ValueError(f"n_channels must be in [1, {MAX_CHANNELS}], got {n_channels!r}")
+    if version not in (1, PROTOCOL_VERSION) or (version == 1 and n != 3):
+        raise ValueError(f"no message table for protocol {version} with {n} channels")
+    flags = "uint16_t" if version >= 2 else "uint8_t"
+    specs = (
         MessageSpec(
-            "HELLO",
-            0x01,
-            "board",
-            (
-                _F("firmware", "char", 12, "firmware name, NUL-padded ASCII"),
-                _F("fw_version", "uint8_t", 3, "major, minor, patch"),
-                _F("protocol", "uint8_t", 1, "PROTOCOL_VERSION the firmware speaks"),
-                _F("board_id", "uint32_t", 1, "serial number of the board"),
-                _F("adc_bits", "uint8_t", 1, "ADC resolution [bits]"),
-                _F("n_channels", "uint8_t", 1, "number of tendon channels (3)"),
-                _F("rate_min_hz", "uint16_t", 1, "slowest stream rate [Hz]"),
-                _F("rate_max_hz", "uint16_t", 1, "fastest stream rate [Hz]"),
-            ),
-            "Sent once at boot and on GET_HELLO.",
+            "HELLO", 0x01, "board", _hello_fields(version), "Sent once at boot and on GET_HELLO."
         ),
         MessageSpec(
             "SAMPLE",
@@ -150,11 +191,11 @@ MESSAGES: dict[str, MessageSpec] = {
             "board",
             (
                 _F("t_us", "uint32_t", 1, "board time [us], wraps after 2^32"),
-                _F("counts", "uint16_t", 3, "ADC counts of tendons 1, 2, 3"),
-                _F("motors", "int16_t", 3, "applied duties [1/DUTY_FULL_SCALE]"),
-                _F("flags", "uint8_t", 1, "FLAG_* bits"),
+                _F("counts", "uint16_t", n, "ADC counts of tendons 1 .. N", True),
+                _F("motors", "int16_t", n, "applied duties [1/DUTY_FULL_SCALE]", True),
+                _F("flags", flags, 1, "FLAG_* bits"),
             ),
-            "One reading of the three channels, sent at the stream rate.",
+            "One reading of every channel, sent at the stream rate.",
         ),
         MessageSpec(
             "PONG",
@@ -180,8 +221,16 @@ MESSAGES: dict[str, MessageSpec] = {
             "SET_MOTORS",
             0x10,
             "host",
-            (_F("duties", "int16_t", 3, "signed duty per motor, +pulls [1/DUTY_FULL_SCALE]"),),
-            "Set the three motor duties; also feeds the watchdog.",
+            (
+                _F(
+                    "duties",
+                    "int16_t",
+                    n,
+                    "signed duty per motor, +pulls [1/DUTY_FULL_SCALE]",
+                    True,
+                ),
+            ),
+            "Set every motor's duty; also feeds the watchdog.",
         ),
         MessageSpec(
             "STREAM",
@@ -203,21 +252,37 @@ MESSAGES: dict[str, MessageSpec] = {
         MessageSpec("STOP_ALL", 0x13, "host", (), "Stop every motor now."),
         MessageSpec("GET_HELLO", 0x14, "host", (), "Ask for HELLO again."),
     )
-}
+    return {m.name: m for m in specs}
+
+
+MESSAGES: dict[str, MessageSpec] = message_table()
+"""The table of a board with the default :data:`N_CHANNELS`."""
 BY_CODE: dict[int, MessageSpec] = {m.code: m for m in MESSAGES.values()}
 
 FLAGS = {
-    "WATCHDOG": (0x01, "the watchdog stopped the motors (cleared by SET_MOTORS)"),
-    "LIMIT_1": (0x02, "tendon 1 is at a travel limit"),
-    "LIMIT_2": (0x04, "tendon 2 is at a travel limit"),
-    "LIMIT_3": (0x08, "tendon 3 is at a travel limit"),
-    "OVERRUN": (0x10, "the board could not keep the requested rate"),
+    "WATCHDOG": (0x0001, "the watchdog stopped the motors (cleared by SET_MOTORS)"),
+    "OVERRUN": (0x0002, "the board could not keep the requested rate"),
+    **{
+        f"LIMIT_{k + 1}": (0x0004 << k, f"tendon {k + 1} is at a travel limit")
+        for k in range(MAX_CHANNELS)
+    },
 }
 FLAG_WATCHDOG = FLAGS["WATCHDOG"][0]
-FLAG_LIMITS = (FLAGS["LIMIT_1"][0], FLAGS["LIMIT_2"][0], FLAGS["LIMIT_3"][0])
 FLAG_OVERRUN = FLAGS["OVERRUN"][0]
-FLAG_MASK = sum(bit for bit, _ in FLAGS.values())
-"""Every bit a SAMPLE's ``flags`` may carry."""
+FLAG_LIMITS = tuple(FLAGS[f"LIMIT_{k + 1}"][0] for k in range(MAX_CHANNELS))
+"""``FLAG_LIMITS[i]``: tendon i + 1 sits on an end-stop."""
+
+
+def flag_mask(n_channels: int = N_CHANNELS) -> int:
+    """Every bit a SAMPLE's ``flags`` may carry on a board of ``n_channels``."""
+    return FLAG_WATCHDOG | FLAG_OVERRUN | sum(FLAG_LIMITS[:n_channels])
+
+
+FLAG_MASK = flag_mask()
+"""Every bit a SAMPLE's ``flags`` may carry (3 channels)."""
+FLAGS_V1 = {"WATCHDOG": 0x01, "LIMIT_1": 0x02, "LIMIT_2": 0x04, "LIMIT_3": 0x08,
+            "OVERRUN": 0x10}  # fmt: skip
+"""The 8-bit flags of protocol 1, for :func:`upgrade_v1`."""
 DEFAULT_RATE_MIN_HZ = 1
 """The slowest stream rate assumed before a HELLO says it [Hz]."""
 
@@ -231,7 +296,29 @@ ERRORS = {
 ERROR_NAMES = {code: name for name, (code, _) in ERRORS.items()}
 
 SAMPLE = MESSAGES["SAMPLE"]
-SAMPLE_DTYPE = SAMPLE.dtype()
+
+
+def frame_dtype(n_channels: int = N_CHANNELS) -> np.dtype:
+    """numpy dtype of a SAMPLE payload on the wire (header, body, crc) of ``n_channels``."""
+    return message_table(n_channels)["SAMPLE"].dtype()
+
+
+SAMPLE_FRAME_DTYPE = frame_dtype()
+"""A SAMPLE payload as it travels (3 channels): what :class:`Decoder` hands out."""
+
+
+@functools.lru_cache(maxsize=16)
+def sample_dtype(n_channels: int = N_CHANNELS) -> np.dtype:
+    """What the host reads (:meth:`Rig.read`): board time ``t`` [s], ``counts`` (n),
+    applied ``motors`` (n) in [-1, 1] (+ pulls), the board's ``seq``, the ``FLAG_*`` bits."""
+    n = int(n_channels)
+    return np.dtype([("t", "f8"), ("counts", "u2", (n,)), ("motors", "f8", (n,)),
+                     ("seq", "u2"), ("flags", "u2")])  # fmt: skip
+
+
+SAMPLE_DTYPE = sample_dtype()
+"""The host's sample rows for the default 3 channels (:func:`sample_dtype`)."""
+
 MAX_FRAME = MAX_PAYLOAD + MAX_PAYLOAD // 254 + 2
 """Largest encoded frame, delimiter included [bytes]."""
 
@@ -244,7 +331,14 @@ class Message(NamedTuple):
     fields: dict[str, Any]
 
 
-def encode(name: str, seq: int = 0, **fields: Any) -> bytes:
+_CHANNEL_FIELD = {"SAMPLE": "counts", "SET_MOTORS": "duties"}
+"""The field whose length is the channel count, in the messages sized by it."""
+_DEFAULTS = {"HELLO": {"adc_ref_mv": 5000, "chain": CHAINS["unknown"]}}
+"""Fields a sender may leave out: a HELLO that declares no readout says 5 V, unknown."""
+
+
+def encode(name: str, seq: int = 0, *, version: int = PROTOCOL_VERSION,
+           channels: int | None = None, **fields: Any) -> bytes:  # fmt: skip
     """Encode one message as a frame ready for the wire (delimiter included).
 
     Parameters
@@ -253,18 +347,32 @@ def encode(name: str, seq: int = 0, **fields: Any) -> bytes:
         A key of :data:`MESSAGES`.
     seq : int
         Sender's frame number; taken modulo 2**16.
+    version : int
+        Protocol version to write (1 only to build recordings of the old layout).
+    channels : int, optional
+        The board's channel count; SAMPLE and SET_MOTORS then need exactly that many
+        values. Default: as many as their ``counts`` or ``duties`` have.
     **fields
         One value per field of the body; arrays as sequences, ``char`` fields as str or
-        bytes.
+        bytes. SAMPLE and SET_MOTORS take as many channels as their ``counts`` or
+        ``duties`` have (1 … :data:`MAX_CHANNELS`).
 
     Returns
     -------
     bytes
         ``COBS(payload) + b"\\x00"``.
     """
-    spec = MESSAGES.get(name)
-    if spec is None:
+    if name not in MESSAGES:
         raise ValueError(f"unknown message {name!r}, expected one of {sorted(MESSAGES)}")
+    n = N_CHANNELS if channels is None else int(channels)
+    if channels is None and name in _CHANNEL_FIELD and _CHANNEL_FIELD[name] in fields:
+        n = int(np.size(fields[_CHANNEL_FIELD[name]]))
+        if not 1 <= n <= MAX_CHANNELS:
+            raise ValueError(f"{name}.{_CHANNEL_FIELD[name]} needs 1 to {MAX_CHANNELS} "
+                             f"values (one per channel), got {n}")  # fmt: skip
+    spec = message_table(n, version)[name]
+    if version >= 2:
+        fields = {**_DEFAULTS.get(name, {}), **fields}
     expected = {f.name for f in spec.fields}
     if set(fields) != expected:
         missing, extra = sorted(expected - set(fields)), sorted(set(fields) - expected)
@@ -289,19 +397,21 @@ def encode(name: str, seq: int = 0, **fields: Any) -> bytes:
         body = spec.body.pack(*values)
     except struct.error as e:
         raise ValueError(f"{name}: a value does not fit its field ({e})") from None
-    head = HEADER.pack(PROTOCOL_VERSION, spec.code, seq & 0xFFFF) + body
+    head = HEADER.pack(version, spec.code, seq & 0xFFFF) + body
     return cobs.encode(head + CRC.pack(binascii.crc_hqx(head, CRC_INIT))) + b"\x00"
 
 
-_SAMPLE_PACK = struct.Struct("<BBHI3H3hB")
+@functools.lru_cache(maxsize=16)
+def _sample_pack(n: int) -> struct.Struct:
+    return struct.Struct("<" + HEADER.format[1:] + message_table(n)["SAMPLE"].body.format[1:])
 
 
 def encode_sample(seq: int, t_us: int, counts, motors, flags: int) -> bytes:
-    """``encode("SAMPLE", ...)`` without the generic checks, for the mock's hot path."""
-    c0, c1, c2 = (int(c) for c in counts)
-    m0, m1, m2 = (int(m) for m in motors)
-    head = _SAMPLE_PACK.pack(PROTOCOL_VERSION, SAMPLE.code, seq & 0xFFFF, t_us, c0, c1, c2,
-                             m0, m1, m2, flags)  # fmt: skip
+    """``encode("SAMPLE", ...)`` without the generic checks, for the mock's hot path;
+    as many channels as ``counts`` has."""
+    counts = [int(c) for c in counts]
+    head = _sample_pack(len(counts)).pack(PROTOCOL_VERSION, SAMPLE.code, seq & 0xFFFF, t_us,
+                                          *counts, *(int(m) for m in motors), flags)  # fmt: skip
     return cobs.encode(head + CRC.pack(binascii.crc_hqx(head, CRC_INIT))) + b"\x00"
 
 
@@ -327,7 +437,8 @@ class Decoded(NamedTuple):
     """What one :meth:`Decoder.feed` call found."""
 
     samples: np.ndarray
-    """SAMPLE payloads as a structured array of :data:`SAMPLE_DTYPE`, in arrival order."""
+    """SAMPLE payloads as a structured array of :func:`frame_dtype` (the decoder's
+    channel count), in arrival order."""
     messages: list[Message]
     """Every other valid frame, in arrival order."""
     rejected: list[tuple[str, int]]
@@ -374,8 +485,9 @@ class Decoder:
         The last protocol version seen that is not :data:`PROTOCOL_VERSION`.
     """
 
-    def __init__(self, check: bool = True) -> None:
+    def __init__(self, check: bool = True, n_channels: int = N_CHANNELS) -> None:
         self.check = check
+        self._set_channels(n_channels)
         self._rest = b""
         self._overlong = False  # the frame now arriving is already too long: skip to 0x00
         self._last_seq: int | None = None
@@ -401,6 +513,15 @@ class Decoder:
             ),
             0,
         )
+
+    def _set_channels(self, n: int) -> None:
+        self.n_channels = int(n)
+        """Channels of the SAMPLE and SET_MOTORS frames decoded now (the last HELLO's)."""
+        self._table = message_table(self.n_channels)
+        self._by_code = {m.code: m for m in self._table.values()}
+        self._sample = self._table["SAMPLE"]
+        self.dtype = self._sample.dtype()
+        """The :func:`frame_dtype` of the SAMPLE payloads handed out now."""
 
     @property
     def pending(self) -> bytes:
@@ -488,7 +609,7 @@ class Decoder:
                 self.foreign_version = p[0]
                 rejected.append(("BAD_VERSION", p[1]))
                 continue
-            spec = BY_CODE.get(p[1])
+            spec = self._by_code.get(p[1])
             if spec is None:
                 st["unknown_types"] += 1
                 rejected.append(("UNKNOWN_TYPE", p[1]))
@@ -502,7 +623,7 @@ class Decoder:
                     st["duplicates"] += 1
                     continue
                 self._last_payload = p
-            if spec is SAMPLE:
+            if spec is self._sample:
                 order.append(-1 - len(segment))
                 segment.append(p)
                 continue
@@ -517,7 +638,12 @@ class Decoder:
             order.append(m.seq)
         flush()
         self._count_gaps(seqs)
-        arr = np.frombuffer(b"".join(samples), dtype=SAMPLE_DTYPE)
+        size = self._sample.payload_size
+        if any(len(p) != size for p in samples):  # a HELLO changed the channel count
+            kept = [p for p in samples if len(p) == size]
+            st["implausible_samples"] += len(samples) - len(kept)
+            samples = kept
+        arr = np.frombuffer(b"".join(samples), dtype=self.dtype)
         st["frames"] += len(arr)
         return Decoded(arr, messages, rejected)
 
@@ -529,18 +655,19 @@ class Decoder:
             self.stats["implausible_samples"] += 1
         self._suspect, self._t_ref = None, None
         bits, n, rate_min = hello["adc_bits"], hello["n_channels"], hello["rate_min_hz"]
-        if 1 <= bits <= 16 and 1 <= n <= SAMPLE_DTYPE["counts"].shape[0] and rate_min:
+        if 1 <= bits <= 16 and 1 <= n <= MAX_CHANNELS and rate_min:
             self._limits = (bits, n, 1e6 / rate_min)  # (one that makes no sense changes none)
+            self._set_channels(n)
 
     def _check_samples(self, payloads: list[bytes]) -> tuple[np.ndarray, dict[int, bytes]]:
         """Which of ``payloads`` (in order) to deliver, and held ones released before them."""
         n = len(payloads)
         if not n or not self.check:
             return np.ones(n, dtype=bool), {}
-        s = np.frombuffer(b"".join(payloads), dtype=SAMPLE_DTYPE)
+        s = np.frombuffer(b"".join(payloads), dtype=self.dtype)
         motors = s["motors"].astype(np.int32)
         ok = np.all(np.abs(motors) <= DUTY_FULL_SCALE, axis=1)
-        ok &= (s["flags"] & (0xFF ^ FLAG_MASK)) == 0
+        ok &= (s["flags"] & (0xFFFF ^ flag_mask(self.n_channels))) == 0
         period = 1e6 / DEFAULT_RATE_MIN_HZ
         if self._limits is not None:
             bits, n_ch, period = self._limits
@@ -597,10 +724,122 @@ def _follows(t0, q0, t1, q1, period_us: float):
     return (dt > 0) & (dt <= dq * period_us * 1.1)
 
 
-def frame_size(name: str) -> int:
+def frame_size(name: str, n_channels: int = N_CHANNELS) -> int:
     """Bytes one ``name`` frame takes on the wire, COBS overhead and delimiter included."""
-    n = MESSAGES[name].payload_size
+    n = message_table(n_channels)[name].payload_size
     return n + n // 254 + 2
+
+
+# ----------------------------------------------------------------- host-side samples
+
+
+class TimeUnwrapper:
+    """Board microseconds (uint32, wrapping every 71.6 min) → seconds since boot."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        """A board that booted again: its clock starts from zero."""
+        self._wraps = 0
+        self._last: int | None = None
+        self.last_t = 0.0
+
+    def __call__(self, t_us: np.ndarray) -> np.ndarray:
+        """Seconds since boot [s] of the board times ``t_us`` [µs], in arrival order."""
+        t = np.asarray(t_us).astype(np.int64)
+        if not t.size:
+            return np.zeros(0)
+        prev = np.concatenate([[t[0] if self._last is None else self._last], t[:-1]])
+        wraps = self._wraps + np.cumsum(t < prev - (1 << 31))
+        self._wraps = int(wraps[-1])
+        self._last = int(t[-1])
+        out = (t + (wraps << 32)) * 1e-6
+        self.last_t = float(out[-1])
+        return out
+
+
+def samples_from_wire(s: np.ndarray, unwrap: TimeUnwrapper) -> np.ndarray:
+    """Decoded SAMPLE payloads (:func:`frame_dtype`) → host rows (:func:`sample_dtype`)."""
+    n = s.dtype["counts"].shape[0]
+    rows = np.empty(len(s), dtype=sample_dtype(n))
+    if len(s):
+        rows["t"] = unwrap(s["t_us"])
+    rows["counts"] = s["counts"]
+    rows["motors"] = s["motors"] / DUTY_FULL_SCALE
+    rows["seq"] = s["seq"]
+    rows["flags"] = s["flags"]
+    return rows
+
+
+def sample_times(data: bytes) -> tuple[np.ndarray, np.ndarray, int]:
+    """End offset (after its delimiter) and board time [s] since the first sample of every
+    frame in ``data``, and how many are SAMPLE frames: for pacing a replay.
+
+    Frames are read by the same :class:`Decoder` (without the plausibility checks, so
+    that every frame keeps its place) and timed by the same :class:`TimeUnwrapper` as a
+    live rig's; a frame that is not a SAMPLE takes the time of the sample before it.
+    """
+    pieces = data.split(b"\x00")
+    ends = np.minimum(np.cumsum([len(p) + 1 for p in pieces]), len(data))
+    t = np.full(len(pieces), np.nan)
+    dec, unwrap = Decoder(check=False), TimeUnwrapper()
+    for i, p in enumerate(pieces):
+        if not p:
+            continue
+        got = dec.feed(p + b"\x00")
+        if len(got.samples):
+            t[i] = unwrap(got.samples["t_us"])[-1]
+        elif any(m.name == "HELLO" for m in got.messages):
+            unwrap.reset()
+    valid = ~np.isnan(t)
+    if valid.any():
+        first = np.flatnonzero(valid)[0]
+        t[:first] = t[first]
+        idx = np.maximum.accumulate(np.where(valid, np.arange(len(t)), 0))
+        t = t[idx]
+    else:
+        t[:] = 0.0
+    return ends, t - t[0], int(valid.sum())
+
+
+def upgrade_v1(data: bytes) -> bytes:
+    """A protocol-1 recording's wire bytes rewritten in the current layout.
+
+    Protocol 1 (before the channel count and the readout travelled in HELLO) had three
+    channels, no ``adc_ref_mv``/``chain`` in HELLO and 8-bit flags (:data:`FLAGS_V1`).
+    Each intact version-1 frame is re-encoded as the same message now (HELLO declares
+    5 V and an unknown chain, the flags keep their meaning); every other piece, damaged
+    or not, is kept byte for byte, so the decoder still counts what it counted.
+    """
+    old = message_table(3, 1)
+    by_code = {m.code: m for m in old.values()}
+    bits = [(FLAGS_V1["WATCHDOG"], FLAG_WATCHDOG), (FLAGS_V1["OVERRUN"], FLAG_OVERRUN)]
+    bits += [(FLAGS_V1[f"LIMIT_{k + 1}"], FLAG_LIMITS[k]) for k in range(3)]
+    out = []
+    for piece in data.split(b"\x00"):
+        try:
+            p = cobs.decode(piece) if piece else b""
+        except cobs.DecodeError:
+            p = b""
+        spec = by_code.get(p[1]) if len(p) >= HEADER.size + CRC.size else None
+        intact = (
+            spec is not None
+            and p[0] == 1
+            and len(p) == spec.payload_size
+            and binascii.crc_hqx(p[:-2], CRC_INIT) == int.from_bytes(p[-2:], "little")
+        )
+        if not intact:
+            out.append(piece)
+            continue
+        m = _unpack_message(spec, p)
+        f = dict(m.fields)
+        if m.name == "SAMPLE":
+            f["flags"] = sum(new for v1, new in bits if f["flags"] & v1)
+        elif m.name == "HELLO":
+            f["protocol"] = PROTOCOL_VERSION
+        out.append(encode(m.name, m.seq, **f)[:-1])
+    return b"\x00".join(out)
 
 
 # ---------------------------------------------------------------------------- C header
@@ -629,6 +868,18 @@ def c_header() -> str:
         f"#define ORIGAMI_WATCHDOG_MS {WATCHDOG_MS}",
         f"#define ORIGAMI_MAX_PAYLOAD {MAX_PAYLOAD}",
         "",
+        "/* The channel count (tendons): the one constant a board with more tendons",
+        " * changes, here or with -DORIGAMI_N_CHANNELS=N. HELLO declares it to the host. */",
+        "#ifndef ORIGAMI_N_CHANNELS",
+        f"#define ORIGAMI_N_CHANNELS {N_CHANNELS}",
+        "#endif",
+        f"#if ORIGAMI_N_CHANNELS < 1 || ORIGAMI_N_CHANNELS > {MAX_CHANNELS}",
+        f'#error "ORIGAMI_N_CHANNELS must be 1..{MAX_CHANNELS}"',
+        "#endif",
+        "",
+        "/* readout circuits a HELLO declares (chain) */",
+        *(f"#define CHAIN_{name.upper()} {code}" for name, code in CHAINS.items()),
+        "",
         "/* message types */",
     ]
     for m in MESSAGES.values():
@@ -653,11 +904,17 @@ def c_header() -> str:
         out += ["", f"/* {m.name}: {m.doc} */", "typedef struct __attribute__((packed)) {"]
         for f in m.fields:
             dim = f"[{f.count}]" if f.count > 1 or f.ctype == "char" else ""
+            dim = "[ORIGAMI_N_CHANNELS]" if f.per_channel else dim
             out.append(f"  {f.ctype} {f.name}{dim}; /* {f.doc} */")
         out.append(f"}} origami_{m.name.lower()}_t;")
     out += ["", "/* body sizes [bytes]; payload = 4 + body + 2 */"]
+    one, two = message_table(1), message_table(2)
     for m in MESSAGES.values():
-        out.append(f"#define ORIGAMI_{m.name}_BODY_SIZE {m.body.size}")
+        per = two[m.name].body.size - one[m.name].body.size
+        size = (
+            f"({one[m.name].body.size - per} + {per} * ORIGAMI_N_CHANNELS)" if per else m.body.size
+        )
+        out.append(f"#define ORIGAMI_{m.name}_BODY_SIZE {size}")
     out += ["", "#endif /* ORIGAMI_RIG_PROTOCOL_H */", ""]
     return "\n".join(out)
 

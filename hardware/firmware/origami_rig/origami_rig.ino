@@ -40,11 +40,20 @@
 #define FW_MINOR 1
 #define FW_PATCH 0
 
-#define N_CH 3
+/* The channel count is protocol.h's ORIGAMI_N_CHANNELS (HELLO declares it). The Uno's
+ * pins carry three: a board with more tendons needs the pin tables below to grow. */
+#define N_CH ORIGAMI_N_CHANNELS
 #define ADC_BITS 10
+#define ADC_REF_MV 5000 /* AVcc */
+/* The readout circuit behind A0..A2, declared in HELLO so that the host turns counts into
+ * ohms with the right chain: CHAIN_PAPER (the paper's bridge into the ADC) or
+ * CHAIN_AMPLIFIED (hardware/bridge.md). Build with -DORIGAMI_CHAIN=CHAIN_AMPLIFIED. */
+#ifndef ORIGAMI_CHAIN
+#define ORIGAMI_CHAIN CHAIN_PAPER
+#endif
 #define RATE_MIN_HZ 1
-/* A SAMPLE frame is 25 bytes = 250 bit times: 460 frames/s fill 115,200 baud, and the
- * firmware sustains 425/s there. At 1,000,000 baud the CPU is the limit (the UART's
+/* A SAMPLE frame of 3 channels is 26 bytes = 260 bit times: 443 frames/s fill 115,200
+ * baud. At 1,000,000 baud the CPU is the limit (the UART's
  * interrupt every 10 us, CRC and COBS): about 1,937/s on the simulated chip. The limits
  * leave room for the host's commands and the PONGs (benchmarks/firmware.py). */
 #ifndef RATE_MAX_HZ /* benchmarks/firmware.py builds with a higher one to find the limit */
@@ -63,6 +72,7 @@ static const uint8_t PIN_IN2[N_CH] = {4, 8, 10}; /* U1 AIN2, U1 BIN2, U2 AIN2 */
 static const uint8_t PIN_STBY = 12;              /* STBY of U1 and U2 */
 static const uint8_t PIN_LIMIT[N_CH] = {A3, A4, A5};
 static const uint8_t PIN_LED = LED_BUILTIN;      /* on while streaming */
+typedef char pins_for_every_channel[sizeof PIN_PWM == N_CH && sizeof PIN_LIMIT == N_CH ? 1 : -1];
 
 /* ---------------------------------------------------------------- sampling (ISRs) */
 
@@ -159,6 +169,8 @@ static void send_hello(void) {
   h.protocol = ORIGAMI_PROTOCOL_VERSION;
   h.board_id = eeprom_read_dword((const uint32_t *)0);  /* 0xFFFFFFFF until set */
   h.adc_bits = ADC_BITS;
+  h.adc_ref_mv = ADC_REF_MV;
+  h.chain = ORIGAMI_CHAIN;
   h.n_channels = N_CH;
   h.rate_min_hz = RATE_MIN_HZ;
   h.rate_max_hz = RATE_MAX_HZ;
@@ -174,7 +186,7 @@ static void send_error(uint8_t code, uint8_t offending_type) {
 
 static int16_t duty_cmd[N_CH];    /* what the host asked for [1/1000] */
 static int16_t duty_out[N_CH];    /* what is applied after the limits */
-static uint8_t flags;             /* FLAG_WATCHDOG and FLAG_LIMIT_n */
+static uint16_t flags;            /* FLAG_WATCHDOG and FLAG_LIMIT_n */
 static uint32_t last_rx_us;       /* micros() of the last well-formed frame */
 
 static int8_t blocked[N_CH];      /* direction held at an end-stop: +1 pull, -1 release */
@@ -208,7 +220,7 @@ static void motor_write(uint8_t k, int16_t duty) {
 static void motors_update(void) {
   for (uint8_t k = 0; k < N_CH; k++) {
     int16_t d = duty_cmd[k];
-    uint8_t bit = FLAG_LIMIT_1 << k;
+    uint16_t bit = (uint16_t)FLAG_LIMIT_1 << k;
     if (at_limit(k)) {
       if (!(flags & bit)) { /* just reached, or closed when found: which end is it? */
         /* The way the motor last moved (a stopped motor coasts on for a moment), and
@@ -234,7 +246,9 @@ static void motors_stop(void) {
 
 /* Commanded, not applied: a motor held at a limit would start again when freed. */
 static bool motors_running(void) {
-  return duty_cmd[0] != 0 || duty_cmd[1] != 0 || duty_cmd[2] != 0;
+  for (uint8_t k = 0; k < N_CH; k++)
+    if (duty_cmd[k] != 0) return true;
+  return false;
 }
 
 /* ---------------------------------------------------------------- receiving frames */

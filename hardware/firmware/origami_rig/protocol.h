@@ -12,18 +12,32 @@
 
 #include <stdint.h>
 
-#define ORIGAMI_PROTOCOL_VERSION 1
+#define ORIGAMI_PROTOCOL_VERSION 2
 #define ORIGAMI_CRC_INIT 0xFFFFu
 #define ORIGAMI_DUTY_FULL_SCALE 1000
 #define ORIGAMI_WATCHDOG_MS 500
 #define ORIGAMI_MAX_PAYLOAD 64
 
+/* The channel count (tendons): the one constant a board with more tendons
+ * changes, here or with -DORIGAMI_N_CHANNELS=N. HELLO declares it to the host. */
+#ifndef ORIGAMI_N_CHANNELS
+#define ORIGAMI_N_CHANNELS 3
+#endif
+#if ORIGAMI_N_CHANNELS < 1 || ORIGAMI_N_CHANNELS > 8
+#error "ORIGAMI_N_CHANNELS must be 1..8"
+#endif
+
+/* readout circuits a HELLO declares (chain) */
+#define CHAIN_UNKNOWN 0
+#define CHAIN_PAPER 1
+#define CHAIN_AMPLIFIED 2
+
 /* message types */
 #define MSG_HELLO 0x01 /* board: Sent once at boot and on GET_HELLO. */
-#define MSG_SAMPLE 0x02 /* board: One reading of the three channels, sent at the stream rate. */
+#define MSG_SAMPLE 0x02 /* board: One reading of every channel, sent at the stream rate. */
 #define MSG_PONG 0x03 /* board: Answer to PING. */
 #define MSG_ERROR 0x04 /* board: The board refused a frame. */
-#define MSG_SET_MOTORS 0x10 /* host: Set the three motor duties; also feeds the watchdog. */
+#define MSG_SET_MOTORS 0x10 /* host: Set every motor's duty; also feeds the watchdog. */
 #define MSG_STREAM 0x11 /* host: Start or stop streaming SAMPLE frames. */
 #define MSG_PING 0x12 /* host: Ask for a PONG; feeds the watchdog. */
 #define MSG_STOP_ALL 0x13 /* host: Stop every motor now. */
@@ -31,10 +45,15 @@
 
 /* SAMPLE flags */
 #define FLAG_WATCHDOG 0x01 /* the watchdog stopped the motors (cleared by SET_MOTORS) */
-#define FLAG_LIMIT_1 0x02 /* tendon 1 is at a travel limit */
-#define FLAG_LIMIT_2 0x04 /* tendon 2 is at a travel limit */
-#define FLAG_LIMIT_3 0x08 /* tendon 3 is at a travel limit */
-#define FLAG_OVERRUN 0x10 /* the board could not keep the requested rate */
+#define FLAG_OVERRUN 0x02 /* the board could not keep the requested rate */
+#define FLAG_LIMIT_1 0x04 /* tendon 1 is at a travel limit */
+#define FLAG_LIMIT_2 0x08 /* tendon 2 is at a travel limit */
+#define FLAG_LIMIT_3 0x10 /* tendon 3 is at a travel limit */
+#define FLAG_LIMIT_4 0x20 /* tendon 4 is at a travel limit */
+#define FLAG_LIMIT_5 0x40 /* tendon 5 is at a travel limit */
+#define FLAG_LIMIT_6 0x80 /* tendon 6 is at a travel limit */
+#define FLAG_LIMIT_7 0x100 /* tendon 7 is at a travel limit */
+#define FLAG_LIMIT_8 0x200 /* tendon 8 is at a travel limit */
 
 /* ERROR codes */
 #define ERR_BAD_LENGTH 1 /* the body length does not match the type */
@@ -56,17 +75,19 @@ typedef struct __attribute__((packed)) {
   uint8_t protocol; /* PROTOCOL_VERSION the firmware speaks */
   uint32_t board_id; /* serial number of the board */
   uint8_t adc_bits; /* ADC resolution [bits] */
-  uint8_t n_channels; /* number of tendon channels (3) */
+  uint16_t adc_ref_mv; /* ADC reference voltage [mV] */
+  uint8_t chain; /* readout circuit behind the ADC: CHAIN_* id */
+  uint8_t n_channels; /* number of tendon channels, ORIGAMI_N_CHANNELS */
   uint16_t rate_min_hz; /* slowest stream rate [Hz] */
   uint16_t rate_max_hz; /* fastest stream rate [Hz] */
 } origami_hello_t;
 
-/* SAMPLE: One reading of the three channels, sent at the stream rate. */
+/* SAMPLE: One reading of every channel, sent at the stream rate. */
 typedef struct __attribute__((packed)) {
   uint32_t t_us; /* board time [us], wraps after 2^32 */
-  uint16_t counts[3]; /* ADC counts of tendons 1, 2, 3 */
-  int16_t motors[3]; /* applied duties [1/DUTY_FULL_SCALE] */
-  uint8_t flags; /* FLAG_* bits */
+  uint16_t counts[ORIGAMI_N_CHANNELS]; /* ADC counts of tendons 1 .. N */
+  int16_t motors[ORIGAMI_N_CHANNELS]; /* applied duties [1/DUTY_FULL_SCALE] */
+  uint16_t flags; /* FLAG_* bits */
 } origami_sample_t;
 
 /* PONG: Answer to PING. */
@@ -81,9 +102,9 @@ typedef struct __attribute__((packed)) {
   uint8_t offending_type; /* type byte of the frame refused */
 } origami_error_t;
 
-/* SET_MOTORS: Set the three motor duties; also feeds the watchdog. */
+/* SET_MOTORS: Set every motor's duty; also feeds the watchdog. */
 typedef struct __attribute__((packed)) {
-  int16_t duties[3]; /* signed duty per motor, +pulls [1/DUTY_FULL_SCALE] */
+  int16_t duties[ORIGAMI_N_CHANNELS]; /* signed duty per motor, +pulls [1/DUTY_FULL_SCALE] */
 } origami_set_motors_t;
 
 /* STREAM: Start or stop streaming SAMPLE frames. */
@@ -98,11 +119,11 @@ typedef struct __attribute__((packed)) {
 } origami_ping_t;
 
 /* body sizes [bytes]; payload = 4 + body + 2 */
-#define ORIGAMI_HELLO_BODY_SIZE 26
-#define ORIGAMI_SAMPLE_BODY_SIZE 17
+#define ORIGAMI_HELLO_BODY_SIZE 29
+#define ORIGAMI_SAMPLE_BODY_SIZE (6 + 4 * ORIGAMI_N_CHANNELS)
 #define ORIGAMI_PONG_BODY_SIZE 8
 #define ORIGAMI_ERROR_BODY_SIZE 2
-#define ORIGAMI_SET_MOTORS_BODY_SIZE 6
+#define ORIGAMI_SET_MOTORS_BODY_SIZE (0 + 2 * ORIGAMI_N_CHANNELS)
 #define ORIGAMI_STREAM_BODY_SIZE 3
 #define ORIGAMI_PING_BODY_SIZE 4
 #define ORIGAMI_STOP_ALL_BODY_SIZE 0

@@ -1,0 +1,124 @@
+"""The truth as a declared side channel: what a simulated rig really did, for scoring.
+
+A simulated port (``mock://``, ``sim://``) declares its plant as one
+:class:`TruthSource`, its ``truth_source`` attribute; the driver hands it out as
+:attr:`Rig.truth_source <origami_lab.rig.Rig.truth_source>` and :meth:`Rig.truth
+<origami_lab.rig.Rig.truth>`. A board, ``webserial://`` and a recording declare none
+(None). Nothing else reaches through the port: the estimator never reads the truth, the
+scorers (ghosts, tracker simulators, error figures) read it only here.
+
+Times are the board's clock, as the samples' ``t``: board time ``t`` is plant time
+``t + boot_time``.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from origami_lab.kinematics import Config
+
+
+class Truth(NamedTuple):
+    """What really happened in the plant, for scoring only.
+
+    The points are those the plant's bounded history kept (see
+    :class:`~origami_lab.rig.plant.Plant`): linear interpolation between them
+    (``np.interp``) gives the lengths at any step within ``history_tolerance``; the tip
+    and configuration are the body's at those points.
+    """
+
+    t: np.ndarray
+    """Time [s], shape (N,): the plant's (:meth:`Plant.truth`) or the board's
+    (:meth:`TruthSource.history`, :meth:`TruthSource.at`)."""
+    lengths: np.ndarray
+    """Tendon lengths [m], shape (N, n_tendons)."""
+    config: Config
+    """Configuration by eq. (3) of the lengths."""
+    tip: np.ndarray
+    """True tip position [m] in the base frame, shape (N, 3) (not exactly PCC)."""
+    tip_rotation: Rotation
+    """Orientation of the tip plate in the base frame, N rotations."""
+
+
+class TruthSource:
+    """A plant's truth on the board's clock (see the module docstring).
+
+    Parameters
+    ----------
+    plant : origami_lab.rig.plant.Plant
+        The physics twin; read only, under ``lock``.
+    lock : threading.Lock, optional
+        Held by whoever steps the plant (the mock's port, sim://'s plant link).
+    boot_time : float
+        Plant time [s] at which the board booted.
+    """
+
+    def __init__(self, plant, *, lock=None, boot_time: float = 0.0) -> None:
+        self._plant = plant
+        self._lock = lock if lock is not None else threading.Lock()
+        self.boot_time = float(boot_time)
+
+    @property
+    def geometry(self):
+        """The body's :class:`~origami_lab.geometry.ManipulatorGeometry`."""
+        return self._plant.params.body.geometry
+
+    @property
+    def tendons(self):
+        """The threads in use, one per tendon (:class:`~origami_lab.thread.Thread`)."""
+        return self._plant.tendons
+
+    def tip_of(self, lengths) -> tuple[Config, np.ndarray, Rotation]:
+        """The body's true shape for tendon lengths (..., n) [m]: (Config, tip, rotation)."""
+        return self._plant.tip_of(lengths)
+
+    def history(self) -> Truth:
+        """The plant's kept history up to now, on the board's clock."""
+        with self._lock:
+            h = self._plant.truth()
+        return h._replace(t=h.t - self.boot_time)
+
+    def at(self, t=None) -> Truth:
+        """The state at board time(s) ``t`` [s] (interpolated in the kept history), or now.
+
+        Fields have the shape of ``t`` in front: now, ``lengths`` (n,) and ``tip`` (3,).
+        """
+        if t is None:
+            with self._lock:
+                lengths, now = self._plant.lengths, self._plant.t
+            tb = np.asarray(now - self.boot_time)
+        else:
+            tb = np.asarray(t, dtype=float)
+            h = self.history()
+            lengths = np.stack(
+                [np.interp(tb, h.t, h.lengths[:, i]) for i in range(h.lengths.shape[1])], -1
+            )
+        flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
+        cfg, tip, rot = self.tip_of(flat)
+        shape = tb.shape
+        cfg = Config(*(np.reshape(x, shape) for x in cfg))
+        rot = rot if shape else rot[0]
+        return Truth(tb if shape else float(tb), np.reshape(lengths, (*shape, -1)), cfg,
+                     np.reshape(tip, (*shape, 3)), rot)  # fmt: skip
+
+
+def as_truth_source(x) -> TruthSource:
+    """``x`` as a :class:`TruthSource`: one already, a Rig's, or a bare plant's (boot 0)."""
+    if isinstance(x, TruthSource):
+        return x
+    source = getattr(x, "truth_source", None)
+    if isinstance(source, TruthSource):
+        return source
+    if hasattr(x, "truth") and hasattr(x, "tip_of") and hasattr(x, "params"):
+        return TruthSource(x)
+    raise TypeError(
+        f"expected a TruthSource (rig.truth_source), a simulated Rig or a Plant, got "
+        f"{type(x).__name__}: a board, webserial:// and replay:// carry no truth"
+    )
+
+
+__all__ = ["Truth", "TruthSource", "as_truth_source"]
