@@ -802,17 +802,20 @@ def cross_validate(
 
 
 # ---------------------------------------------------------------------------------------
-# three tendons
+# every tendon of the rig (three by default; the geometry says how many)
 
 
 def _tendon_arrays(r, l, r0):
     r, l = np.asarray(r, dtype=float), np.asarray(l, dtype=float)
-    if r.ndim != 2 or r.shape[1] != 3 or r.shape != l.shape:
-        raise ValueError(f"r and l must both have shape (N, 3), got {r.shape} and {l.shape}")
+    if r.ndim != 2 or r.shape[1] < 1 or r.shape != l.shape:
+        raise ValueError(
+            f"r and l must both have shape (N, n_tendons), got {r.shape} and {l.shape}"
+        )
+    n = r.shape[1]
     if np.ndim(r0) != 1 and r0 is not None:
-        raise ValueError(f"r0 needs one rest resistance per tendon (3 values), got {r0!r}")
-    r0 = (None, None, None) if r0 is None else tuple(r0)
-    if len(r0) != 3:
+        raise ValueError(f"r0 needs one rest resistance per tendon ({n} values), got {r0!r}")
+    r0 = (None,) * n if r0 is None else tuple(r0)
+    if len(r0) != n:
         raise ValueError(f"r0 needs one rest resistance per tendon, got {len(r0)}")
     for what, a in (("r", r), ("l", l)):
         bad = np.argwhere(~np.isfinite(a))
@@ -828,50 +831,54 @@ def _tendon_arrays(r, l, r0):
 class TendonMaps:
     """One :class:`LengthMap` per tendon, applied along the last axis.
 
-    ``TendonMaps([m1, m2, m3])(r)`` maps resistances ``r`` of shape (..., 3) [Ω] to
-    lengths (..., 3) [m], tendon i with map i.
+    ``TendonMaps([m1, m2, m3])(r)`` maps resistances ``r`` of shape (..., n) [Ω] to
+    lengths (..., n) [m], tendon i with map i; n, the number of maps, is the rig's
+    number of tendons (three by default).
     """
 
-    maps: tuple[LengthMap, LengthMap, LengthMap]
+    maps: tuple[LengthMap, ...]
 
     def __post_init__(self) -> None:
         maps = tuple(self.maps)
-        if len(maps) != 3 or not all(isinstance(m, LengthMap) for m in maps):
-            raise ValueError(f"TendonMaps needs 3 LengthMap objects, got {self.maps!r}")
+        if len(maps) < 1 or not all(isinstance(m, LengthMap) for m in maps):
+            raise ValueError(
+                f"TendonMaps needs one LengthMap per tendon (3 on the paper's rig), "
+                f"got {self.maps!r}"
+            )
         object.__setattr__(self, "maps", maps)
 
     def __getitem__(self, i: int) -> LengthMap:
         return self.maps[i]
 
     def __call__(self, r) -> np.ndarray:
-        """Lengths (..., 3) [m] for resistances (..., 3) [Ω]."""
+        """Lengths (..., n) [m] for resistances (..., n) [Ω]."""
         r = np.asarray(r, dtype=float)
-        if r.ndim == 0 or r.shape[-1] != 3:
-            raise ValueError(f"resistances must have shape (..., 3), got {r.shape}")
+        if r.ndim == 0 or r.shape[-1] != len(self.maps):
+            raise ValueError(f"resistances must have shape (..., {len(self.maps)}), got {r.shape}")
         return np.stack([m(r[..., i]) for i, m in enumerate(self.maps)], axis=-1)
 
     @property
-    def r2(self) -> tuple[float, float, float]:
+    def r2(self) -> tuple[float, ...]:
         """R² of each tendon's map."""
         return tuple(m.r2 for m in self.maps)  # type: ignore[return-value]
 
     @property
-    def rmse(self) -> tuple[float, float, float]:
+    def rmse(self) -> tuple[float, ...]:
         """RMSE [m] of each tendon's map."""
         return tuple(m.rmse for m in self.maps)  # type: ignore[return-value]
 
     @classmethod
     def fit(cls, r, l, degree: int = 3, *, normalization: str = "drop", r0=None) -> TendonMaps:
-        """Fit one map per tendon to (N, 3) resistances [Ω] and (N, 3) lengths [m].
+        """Fit one map per tendon to (N, n) resistances [Ω] and (N, n) lengths [m].
 
-        ``r0`` (3 values [Ω]) are the tendons' rest readings for ``"drop"``; default
+        ``r0`` (n values [Ω]) are the tendons' rest readings for ``"drop"``; default
         each tendon's largest reading.
         """
         r, l, r0 = _tendon_arrays(r, l, r0)
         return cls(
             tuple(
                 fit_length_map(r[:, i], l[:, i], degree, normalization=normalization, r0=r0[i])
-                for i in range(3)
+                for i in range(r.shape[1])
             )
         )
 
@@ -909,12 +916,12 @@ class TendonMaps:
                     n_points=pooled.n_points,
                     coef_stderr=pooled.coef_stderr,
                 )
-                for i in range(3)
+                for i in range(r.shape[1])
             )
         )
 
     def save(self, path) -> Path:
-        """Write the three maps as versioned JSON; returns the path."""
+        """Write the maps (one per tendon) as versioned JSON; returns the path."""
         for i, m in enumerate(self.maps):
             _require_monotonic(m, f"cannot save tendon {i + 1}")
         return _write(path, "origami_lab.TendonMaps", {"maps": [m.to_dict() for m in self.maps]})
@@ -928,8 +935,8 @@ class TendonMaps:
         unknown = sorted(set(d) - _HEADER_FIELDS - {"maps"})
         if unknown:
             raise CalibrationFileError(path, f"unknown field {unknown[0]!r}", unknown[0])
-        if not isinstance(d["maps"], list) or len(d["maps"]) != 3:
-            raise CalibrationFileError(path, "needs a list of 3 maps", "maps")
+        if not isinstance(d["maps"], list) or len(d["maps"]) < 1:
+            raise CalibrationFileError(path, "needs a list of maps, one per tendon", "maps")
         try:
             return cls(
                 tuple(LengthMap.from_dict(m, f"maps[{i}].") for i, m in enumerate(d["maps"]))

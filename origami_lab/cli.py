@@ -91,7 +91,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_monitor(args: argparse.Namespace) -> int:
     """Handshake with a rig and print what it streams, once a second (a first check)."""
-    from origami_lab import bridge, rig
+    from origami_lab import rig
+    from origami_lab.rig import readout
 
     if args.url is None:
         ports = rig.list_ports()
@@ -103,13 +104,15 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
             return 1
         print(f"then: origami-lab monitor {ports[0].device}")
         return 0
-    chain = bridge.paper_chain()
     try:
         with rig.open_rig(args.url, baudrate=args.baud) as r:
+            chain = r.chain  # the readout the board declares in its HELLO
             h = r.hello
             print(f"{args.url}: {h['firmware']} {'.'.join(map(str, h['fw_version']))}, "
                   f"protocol {h['protocol']}, board {h['board_id']:08x}, "
-                  f"{h['adc_bits']}-bit ADC, {h['rate_min_hz']}–{h['rate_max_hz']} Hz")  # fmt: skip
+                  f"{h['adc_bits']}-bit ADC on {h['adc_ref_mv'] / 1000:g} V, "
+                  f"{h['n_channels']} channels, readout {readout.declared_chain(h)}, "
+                  f"{h['rate_min_hz']}–{h['rate_max_hz']} Hz")  # fmt: skip
             r.start_stream(args.rate)
             print("  t [s]   counts (mean)          R [Ω] (paper's bridge)   frames  crc_errors")
             for _ in range(max(1, round(args.seconds))):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from origami_lab import bridge, experiments, mocap, rig, schedules
+from origami_lab import experiments, mocap, rig, schedules
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.reconstruction import Estimator, reconstruct
 from origami_lab.rig.trackers import MocapTracker
@@ -188,8 +188,8 @@ def run_demo(
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     geometry = ManipulatorGeometry()
-    chain = bridge.paper_chain()
     with rig.open_rig(url) as r:
+        chain = r.chain  # the readout the board declares (the paper's on the default mock)
         maps, sweeps, refs = calibrate(r, out, chain, seed, stream)
         estimator = Estimator(chain, maps, geometry, fs_hz=RATE_HZ)
         schedule = schedules.cyclic(cycles=cycles, geometry=geometry)

@@ -211,8 +211,9 @@ def sweep_tendon(
         A stroke took longer than ``max_stroke_s`` of board time (a motor that does not
         turn, a tendon that slipped off its pulley).
     """
-    if tendon not in (1, 2, 3):
-        raise ValueError(f"tendon must be 1, 2 or 3, got {tendon!r}")
+    n = getattr(rig, "n_channels", 3)
+    if tendon not in range(1, n + 1):
+        raise ValueError(f"tendon must be 1 … {n} (the rig's channels), got {tendon!r}")
     if not 0 < duty <= 1:
         raise ValueError(f"duty must be in (0, 1], got {duty!r}")
     if int(cycles) != cycles or cycles < 1:
@@ -224,7 +225,7 @@ def sweep_tendon(
     rig.start_stream(rate_hz)
     try:
         for k, d in enumerate(strokes):
-            duties = np.zeros(3)
+            duties = np.zeros(n)
             duties[tendon - 1] = d
             rig.set_motors(duties)
             left, t_start = False, None
@@ -368,11 +369,12 @@ def calibrate_on_mock(
     sweeps, refs = [], []
     bar = _Bar(progress is True, "calibration")
     try:
-        for i in (1, 2, 3):
+        n = rig.n_channels
+        for i in range(1, n + 1):
             if callable(progress):
                 step = progress(i)
             else:
-                step = (lambda f, i=i: bar((i - 1 + f) / 3)) if progress is True else False
+                step = (lambda f, i=i, n=n: bar((i - 1 + f) / n)) if progress is True else False
             sweeps.append(sweep_tendon(rig, i, cycles=cycles, progress=step))
             refs.append(_video_reference(rig, i, seed, folder))
     finally:
@@ -404,8 +406,10 @@ def _video_reference(rig, i: int, seed: int, folder):
 
 def fit_tendon_maps(sweeps, references, chain: ReadoutChain, **kw) -> TendonMaps:
     """One :func:`fit_tendon_map` per tendon: ``sweeps[i]`` with ``references[i] = (t, l)``."""
-    if len(sweeps) != 3 or len(references) != 3:
-        raise ValueError(f"need 3 sweeps and 3 references, got {len(sweeps)} and {len(references)}")
+    if not len(sweeps) or len(sweeps) != len(references):
+        raise ValueError(
+            f"need one sweep and one reference per tendon, got {len(sweeps)} and {len(references)}"
+        )
     return TendonMaps(
         tuple(
             fit_tendon_map(s, i + 1, *ref, chain, **kw)

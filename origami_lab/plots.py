@@ -30,8 +30,8 @@ def draw_manipulator(
     for f in frames:
         ax.plot(*((f @ circle)[:3] * mm), color="0.6", lw=0.8, alpha=alpha)
     paths = tendon_paths(cfg, g) * mm
-    for t in range(3):
-        ax.plot(*paths[:, t].T, color=TENDON_COLOURS[t], lw=1.5, alpha=alpha)
+    for t in range(g.n_tendons):
+        ax.plot(*paths[:, t].T, color=TENDON_COLOURS[t % len(TENDON_COLOURS)], lw=1.5, alpha=alpha)
     ax.scatter(*spine[-1], color="k", s=20, alpha=alpha)
     reach = (g.rest_length + g.d) * mm
     ax.set(

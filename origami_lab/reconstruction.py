@@ -53,6 +53,11 @@ class Estimator:
     order: int = 2
 
     def __post_init__(self) -> None:
+        if len(self.maps.maps) != self.geometry.n_tendons:
+            raise ValueError(
+                f"the geometry has {self.geometry.n_tendons} tendons but there are "
+                f"{len(self.maps.maps)} length maps: one map per tendon"
+            )
         if not self.fs_hz > 0:
             raise ValueError(f"fs_hz must be positive, got {self.fs_hz!r} Hz")
         if self.cutoff_hz is not None:
@@ -62,7 +67,9 @@ class Estimator:
         """A fresh causal filter for this estimator's rate, or None."""
         if self.cutoff_hz is None:
             return None
-        return filters.StreamingLowpass(self.cutoff_hz, self.fs_hz, self.order, n_channels=3)
+        return filters.StreamingLowpass(
+            self.cutoff_hz, self.fs_hz, self.order, n_channels=self.geometry.n_tendons
+        )
 
 
 @dataclass(frozen=True)
@@ -160,7 +167,7 @@ def _stages(estimator: Estimator, t, counts, ohms_filtered_from) -> Trajectory:
     ohms = estimator.chain.ohms(counts)
     ohms_f = ohms_filtered_from(ohms)
     lengths = estimator.maps(ohms_f)
-    cfg = kinematics.tendons_to_config(lengths, estimator.geometry.d)
+    cfg = kinematics.tendons_to_config(lengths, estimator.geometry)
     tip = kinematics.tip_position(cfg, estimator.geometry.n_links)
     return Trajectory(np.asarray(t, dtype=float), counts, ohms, ohms_f, lengths, cfg, tip)
 
@@ -171,8 +178,10 @@ def _split(samples) -> tuple[np.ndarray, np.ndarray]:
         return samples["t"], samples["counts"]
     t, counts = samples
     t, counts = np.asarray(t, dtype=float), np.asarray(counts)
-    if counts.shape != (*t.shape, 3):
-        raise ValueError(f"counts must have shape ({len(t)}, 3) to match t, got {counts.shape}")
+    if counts.ndim != 2 or counts.shape[0] != len(t):
+        raise ValueError(
+            f"counts must have shape ({len(t)}, n_tendons) to match t, got {counts.shape}"
+        )
     return t, counts
 
 
@@ -221,10 +230,17 @@ class StreamingReconstructor:
         t, counts = _split(samples)
         step = (lambda r: r) if self._filter is None else self._filter.process
         if len(t) == 0:
-            empty = np.zeros((0, 3))
+            n = self.estimator.geometry.n_tendons
+            empty = np.zeros((0, n))
             cfg = kinematics.Config(np.zeros(0), np.zeros(0), np.zeros(0))
             return Trajectory(
-                np.zeros(0), np.zeros((0, 3), counts.dtype), empty, empty, empty, cfg, empty
+                np.zeros(0),
+                np.zeros((0, n), counts.dtype),
+                empty,
+                empty,
+                empty,
+                cfg,
+                np.zeros((0, 3)),
             )
         return _stages(self.estimator, t, counts, step)
 
@@ -294,12 +310,13 @@ def tip_floor(lengths, sigma_l, geometry: ManipulatorGeometry, step: float = 1e-
     lengths = np.asarray(lengths, dtype=float)
     sigma = np.broadcast_to(np.asarray(sigma_l, dtype=float), lengths.shape)
     var = np.zeros(lengths.shape[:-1])
-    for k in range(3):
-        dl = np.zeros(3)
+    n = lengths.shape[-1]
+    for k in range(n):
+        dl = np.zeros(n)
         dl[k] = step
         tips = [
             kinematics.tip_position(
-                kinematics.tendons_to_config(lengths + s * dl, geometry.d), geometry.n_links
+                kinematics.tendons_to_config(lengths + s * dl, geometry), geometry.n_links
             )
             for s in (1, -1)
         ]

@@ -33,7 +33,8 @@ import numpy as np
 import serial
 import serial.tools.list_ports
 
-from origami_lab.rig import wire
+from origami_lab import bridge
+from origami_lab.rig import readout, wire
 from origami_lab.rig.wire import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
 
 __all__ = [
@@ -104,6 +105,7 @@ def open_rig(
     timeout: float = 3.0,
     buffer_size: int = 1 << 16,
     keepalive: bool = True,
+    chain=None,
 ) -> Rig:
     """Open a rig and handshake; use as a context manager.
 
@@ -124,6 +126,10 @@ def open_rig(
         hold (:meth:`Rig.set_motors`) runs out, then stop the motors (STOP_ALL). False:
         the driver sends nothing on its own, and the board's watchdog stops the motors
         500 ms after the last frame (for testing the watchdog).
+    chain : ReadoutChain, optional
+        The counts → ohms chain the host will use (:attr:`Rig.chain`). Default: the one
+        the board's HELLO declares (:func:`origami_lab.rig.readout.chain_for_hello`), or
+        the paper's when it declares none. A chain given is checked against the HELLO.
 
     Raises
     ------
@@ -132,7 +138,7 @@ def open_rig(
     RigProtocolError
         The board speaks another protocol version.
     RigError
-        The port cannot be opened.
+        The port cannot be opened, or ``chain`` does not match the board's readout.
     """
     import origami_lab.rig  # noqa: F401  (registers mock:// and replay://)
 
@@ -146,10 +152,17 @@ def open_rig(
             why = f"it is not a serial port ({why})"
         raise RigError(f"cannot open {url}: {why}") from e
     try:
-        return Rig(ser, url, timeout=timeout, buffer_size=buffer_size, keepalive=keepalive)
+        r = Rig(ser, url, timeout=timeout, buffer_size=buffer_size, keepalive=keepalive)
     except BaseException:
         ser.close()
         raise
+    if chain is not None:
+        why = readout.check_chain(chain, r.hello)
+        if why is not None:
+            r.close()
+            raise RigError(f"{url}: the readout chain does not match the board: {why}")
+        r.chain = chain
+    return r
 
 
 class Rig:
@@ -164,6 +177,8 @@ class Rig:
         ``adc_bits``, ``n_channels``, ``rate_min_hz``, ``rate_max_hz``.
     n_channels : int
         Channels (tendons, motors) the board declared in its HELLO.
+    chain : ReadoutChain
+        Counts → ohms for this board (:func:`open_rig` builds it from the HELLO).
     sample_dtype : numpy.dtype
         What :meth:`read` returns for this board (``wire.sample_dtype(n_channels)``).
     serial : serial.SerialBase
@@ -207,6 +222,7 @@ class Rig:
         self._buf = np.zeros(int(buffer_size), dtype=self.sample_dtype)
         self._duties = np.zeros(self.n_channels, dtype=np.int64)
         self._truth = getattr(ser, "truth_source", None)
+        self.chain = readout.chain_for_hello(self.hello) or bridge.paper_chain()
         self._thread = None
         if not self._paced:  # paced ports are read by the caller's own thread (_pump)
             self._thread = threading.Thread(

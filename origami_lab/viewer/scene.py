@@ -377,7 +377,11 @@ class ManipulatorScene:
         groups = {
             "units": [f"{ROOT}/units/{j}" for j in range(1, n + 1)],
             "rings": [f"{ROOT}/rings/{j}" for j in range(1, n + 1)],  # ring 0 is fixed
-            "tendons": [f"{ROOT}/tendons/{t + 1}/{j}" for t in range(3) for j in range(1, n + 1)],
+            "tendons": [
+                f"{ROOT}/tendons/{t + 1}/{j}"
+                for t in range(self.geometry.n_tendons)
+                for j in range(1, n + 1)
+            ],
             "tip": [f"{ROOT}/tip"],
             "trail": [f"{ROOT}/trail/{i}" for i in range(k)],
             "ghost_links": [f"{ROOT}/ghost/shape/links/{j}" for j in range(1, n + 1)],
@@ -418,7 +422,9 @@ class ManipulatorScene:
             cmds.append(_set_object(path, ring, ring_mat))
         tendon_mats = [_material(c) for c in s.tendon_colors]
         for i, path in enumerate(self._group("tendons")):
-            cmds.append(_set_object(path, segment, tendon_mats[i // g.n_links]))
+            cmds.append(
+                _set_object(path, segment, tendon_mats[(i // g.n_links) % len(tendon_mats)])
+            )
         sphere = mg.Sphere(1.0)
         cmds.append(_set_object(f"{ROOT}/tip", sphere, _material(s.tip_color)))
         for i, path in enumerate(self._group("trail")):
@@ -489,16 +495,16 @@ class ManipulatorScene:
             ),
         ]
         # The tendons leave the base holes for the pulleys in the box.
-        holes = np.column_stack([g.tendon_holes, np.zeros(3)])
+        holes = np.column_stack([g.tendon_holes, np.zeros(g.n_tendons)])
         below = holes * [1, 1, 0] + [0, 0, plate_z - 1e-3]
         lead = mg.TriangularMeshGeometry(*prism_mesh(8, s.tendon_radius))
         ends = segment_transforms(below, holes)
-        for t in range(3):
+        for t in range(g.n_tendons):
             cmds.append(
                 _set_object(
                     f"{ROOT}/base/leads/{t + 1}",
                     lead,
-                    _material(s.tendon_colors[t]),
+                    _material(s.tendon_colors[t % len(s.tendon_colors)]),
                     transform=ends[t],
                 )
             )
@@ -533,7 +539,7 @@ class ManipulatorScene:
         m[self._slices["rings"]] = frames[1:]
         holes = tendon_paths(cfg, g)  # (n+1, 3, 3)
         seg = segment_transforms(holes[:-1], holes[1:])  # (n, 3, 4, 4)
-        m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(3 * n, 4, 4)
+        m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(-1, 4, 4)
         m[self._slices["tip"]] = translations(tip, self.style.tip_radius)[None]
         m[self._slices["trail"]] = self._trail_transforms(tip, trail)
         m[self._slices["ghost_links"]] = np.eye(4)
