@@ -108,8 +108,8 @@ def _v1_recording(path: pathlib.Path, n: int = 40) -> None:
     body = b"\x00" + wire.encode("HELLO", 0, version=1, **hello)
     for k in range(n):
         flags = wire.FLAGS_V1["LIMIT_2"] if k % 2 else wire.FLAGS_V1["WATCHDOG"]
-        body += wire.encode("SAMPLE", k + 1, version=1, t_us=20_000 * k,
-                            counts=(500 + k, 510, 520), motors=(100, -200, 0), flags=flags)  # fmt: skip
+        fields = dict(t_us=20_000 * k, counts=(500 + k, 510, 520), motors=(100, -200, 0))
+        body += wire.encode("SAMPLE", k + 1, version=1, flags=flags, **fields)
     path.write_bytes(json.dumps(header).encode() + b"\n" + body)
 
 
@@ -174,7 +174,7 @@ def test_the_import_graph_of_the_library_has_no_cycle():
 
     def visit(m):
         if m in stack:
-            raise AssertionError(" → ".join(path[path.index(m) :] + [m]))
+            raise AssertionError(" → ".join([*path[path.index(m) :], m]))
         if m in seen:
             return
         stack.add(m)
