@@ -840,10 +840,10 @@ class TendonMaps:
 
     def __post_init__(self) -> None:
         maps = tuple(self.maps)
-        if len(maps) < 1 or not all(isinstance(m, LengthMap) for m in maps):
+        if len(maps) < 3 or not all(isinstance(m, LengthMap) for m in maps):
             raise ValueError(
-                f"TendonMaps needs one LengthMap per tendon (3 on the paper's rig), "
-                f"got {self.maps!r}"
+                f"TendonMaps needs 3 LengthMap objects or more, one per tendon (3 on the paper's "
+                f"rig), got {self.maps!r}"
             )
         object.__setattr__(self, "maps", maps)
 
@@ -935,8 +935,9 @@ class TendonMaps:
         unknown = sorted(set(d) - _HEADER_FIELDS - {"maps"})
         if unknown:
             raise CalibrationFileError(path, f"unknown field {unknown[0]!r}", unknown[0])
-        if not isinstance(d["maps"], list) or len(d["maps"]) < 1:
-            raise CalibrationFileError(path, "needs a list of maps, one per tendon", "maps")
+        if not isinstance(d["maps"], list) or len(d["maps"]) < 3:
+            raise CalibrationFileError(path, "needs a list of 3 maps or more, one per tendon",
+                                       "maps")  # fmt: skip
         try:
             return cls(
                 tuple(LengthMap.from_dict(m, f"maps[{i}].") for i, m in enumerate(d["maps"]))

@@ -12,6 +12,10 @@
 - ``replay://PATH`` -- a recording played back (:mod:`origami_lab.rig.recording`);
 - a serial port such as ``/dev/ttyACM0`` or ``COM3`` -- the Arduino.
 
+The board's HELLO declares what the host needs: the channel count (which sizes the
+samples, :attr:`Rig.sample_dtype`) and the readout circuit (:attr:`Rig.chain`). A
+simulated rig also declares its plant's truth, :meth:`Rig.truth`, for scoring only.
+
 Importing this package registers those URL schemes with pyserial by appending the
 package to ``serial.protocol_handler_packages`` (the one piece of module-level state).
 """
