@@ -213,7 +213,8 @@ def sweep_tendon(
     """
     n = getattr(rig, "n_channels", 3)
     if tendon not in range(1, n + 1):
-        raise ValueError(f"tendon must be 1 … {n} (the rig's channels), got {tendon!r}")
+        which = ", ".join(map(str, range(1, n))) + f" or {n}"
+        raise ValueError(f"tendon must be {which} (the rig's channels), got {tendon!r}")
     if not 0 < duty <= 1:
         raise ValueError(f"duty must be in (0, 1], got {duty!r}")
     if int(cycles) != cycles or cycles < 1:

@@ -195,7 +195,8 @@ class VideoTracker:
             source = TruthSource(source._plant, lock=source._lock, boot_time=boot_time)
         g = source.geometry
         if tendon not in range(1, g.n_tendons + 1):
-            raise ValueError(f"tendon must be 1 … {g.n_tendons}, got {tendon!r}")
+            which = ", ".join(map(str, range(1, g.n_tendons))) + f" or {g.n_tendons}"
+            raise ValueError(f"tendon must be {which}, got {tendon!r}")
         p = self.params
         truth = source.history()
         t = np.arange(truth.t[0], truth.t[-1], 1.0 / p.rate_hz)
