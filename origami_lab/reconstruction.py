@@ -172,16 +172,14 @@ def _stages(estimator: Estimator, t, counts, ohms_filtered_from) -> Trajectory:
     return Trajectory(np.asarray(t, dtype=float), counts, ohms, ohms_f, lengths, cfg, tip)
 
 
-def _split(samples) -> tuple[np.ndarray, np.ndarray]:
+def _split(samples, n: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Accept the rig's structured samples or a (t, counts) pair."""
     if isinstance(samples, np.ndarray) and samples.dtype.names:
         return samples["t"], samples["counts"]
     t, counts = samples
     t, counts = np.asarray(t, dtype=float), np.asarray(counts)
-    if counts.ndim != 2 or counts.shape[0] != len(t):
-        raise ValueError(
-            f"counts must have shape ({len(t)}, n_tendons) to match t, got {counts.shape}"
-        )
+    if counts.shape != (*t.shape, n):
+        raise ValueError(f"counts must have shape ({len(t)}, {n}) to match t, got {counts.shape}")
     return t, counts
 
 
@@ -198,7 +196,7 @@ def reconstruct(samples, estimator: Estimator, *, zero_phase: bool = False) -> T
         Filter forwards and backwards (no lag; offline only). The default causal
         filter gives the same numbers as :class:`StreamingReconstructor`.
     """
-    t, counts = _split(samples)
+    t, counts = _split(samples, estimator.geometry.n_tendons)
     if estimator.cutoff_hz is None:
         return _stages(estimator, t, counts, lambda r: r)
     if zero_phase:
@@ -227,7 +225,7 @@ class StreamingReconstructor:
 
     def process(self, samples) -> Trajectory:
         """Reconstruct the next block (possibly empty) of samples."""
-        t, counts = _split(samples)
+        t, counts = _split(samples, self.estimator.geometry.n_tendons)
         step = (lambda r: r) if self._filter is None else self._filter.process
         if len(t) == 0:
             n = self.estimator.geometry.n_tendons
