@@ -33,13 +33,17 @@ import numpy as np
 import serial
 import serial.tools.list_ports
 
-from origami_lab.rig import wire
+from origami_lab import bridge
+from origami_lab.rig import readout, wire
+from origami_lab.rig.wire import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
 
-SAMPLE_DTYPE = np.dtype(
-    [("t", "f8"), ("counts", "u2", (3,)), ("motors", "f8", (3,)), ("seq", "u2"), ("flags", "u1")]
-)
-"""What :meth:`Rig.read` returns: board time [s], ADC counts, applied duties [-1, 1]
-(+ pulls), the board's frame number, and the ``wire.FLAG_*`` bits."""
+__all__ = [
+    "SAMPLE_DTYPE", "Rig", "RigDisconnected", "RigError", "RigProtocolError", "RigTimeout",
+    "TimeUnwrapper", "list_ports", "open_rig", "samples_from_wire",
+]  # fmt: skip
+
+# SAMPLE_DTYPE: what :meth:`Rig.read` returns on a 3-channel board; a board's own is
+# :attr:`Rig.sample_dtype`, built from its HELLO (``wire.sample_dtype(n_channels)``).
 
 HOLD_S = 0.5
 """How long a motor command lasts unless the code that gave it renews it [s] (the
@@ -104,6 +108,7 @@ def open_rig(
     timeout: float = 3.0,
     buffer_size: int = 1 << 16,
     keepalive: bool = True,
+    chain=None,
 ) -> Rig:
     """Open a rig and handshake; use as a context manager.
 
@@ -124,6 +129,10 @@ def open_rig(
         hold (:meth:`Rig.set_motors`) runs out, then stop the motors (STOP_ALL). False:
         the driver sends nothing on its own, and the board's watchdog stops the motors
         500 ms after the last frame (for testing the watchdog).
+    chain : ReadoutChain, optional
+        The counts → ohms chain the host will use (:attr:`Rig.chain`). Default: the one
+        the board's HELLO declares (:func:`origami_lab.rig.readout.chain_for_hello`), or
+        the paper's when it declares none. A chain given is checked against the HELLO.
 
     Raises
     ------
@@ -132,7 +141,7 @@ def open_rig(
     RigProtocolError
         The board speaks another protocol version.
     RigError
-        The port cannot be opened.
+        The port cannot be opened, or ``chain`` does not match the board's readout.
     """
     import origami_lab.rig  # noqa: F401  (registers mock:// and replay://)
 
@@ -146,10 +155,17 @@ def open_rig(
             why = f"it is not a serial port ({why})"
         raise RigError(f"cannot open {url}: {why}") from e
     try:
-        return Rig(ser, url, timeout=timeout, buffer_size=buffer_size, keepalive=keepalive)
+        r = Rig(ser, url, timeout=timeout, buffer_size=buffer_size, keepalive=keepalive)
     except BaseException:
         ser.close()
         raise
+    if chain is not None:
+        why = readout.check_chain(chain, r.hello)
+        if why is not None:
+            r.close()
+            raise RigError(f"{url}: the readout chain does not match the board: {why}")
+        r.chain = chain
+    return r
 
 
 class Rig:
@@ -162,9 +178,15 @@ class Rig:
     hello : dict
         The board's HELLO: ``firmware``, ``fw_version``, ``protocol``, ``board_id``,
         ``adc_bits``, ``n_channels``, ``rate_min_hz``, ``rate_max_hz``.
+    n_channels : int
+        Channels (tendons, motors) the board declared in its HELLO.
+    chain : ReadoutChain
+        Counts → ohms for this board (:func:`open_rig` builds it from the HELLO).
+    sample_dtype : numpy.dtype
+        What :meth:`read` returns for this board (``wire.sample_dtype(n_channels)``).
     serial : serial.SerialBase
-        The port. Behind ``mock://`` it carries the plant's truth as ``serial.plant``
-        (for scoring only).
+        The port. What a simulated port knows beyond the bytes, the plant's truth, comes
+        out through :meth:`truth` and :attr:`truth_source` only.
     """
 
     def __init__(self, ser, port: str, *, timeout: float = 3.0, buffer_size: int = 1 << 16,
@@ -175,7 +197,6 @@ class Rig:
         self._seq = 0
         self._write_lock = threading.RLock()  # held across a duty change and its frame
         self._cond = threading.Condition()
-        self._buf = np.zeros(int(buffer_size), dtype=SAMPLE_DTYPE)
         self._head = 0  # samples ever stored
         self._tail = 0  # samples ever handed out (or dropped)
         self._overruns = 0
@@ -185,7 +206,6 @@ class Rig:
         self._n_board_errors = 0
         self._board_resets = 0
         self._unwrap = TimeUnwrapper()
-        self._duties = np.zeros(3, dtype=np.int64)
         self._keepalive = keepalive
         self._last_tx_wall = 0.0
         self._last_tx_board = 0.0
@@ -200,6 +220,12 @@ class Rig:
         self._closing = False
         self._gone: BaseException | None = None
         self.hello = self._handshake(timeout)
+        self.n_channels = int(self.hello["n_channels"])
+        self.sample_dtype = wire.sample_dtype(self.n_channels)
+        self._buf = np.zeros(int(buffer_size), dtype=self.sample_dtype)
+        self._duties = np.zeros(self.n_channels, dtype=np.int64)
+        self._truth = getattr(ser, "truth_source", None)
+        self.chain = readout.chain_for_hello(self.hello) or bridge.paper_chain()
         self._thread = None
         if not self._paced:  # paced ports are read by the caller's own thread (_pump)
             self._thread = threading.Thread(
@@ -235,6 +261,11 @@ class Rig:
         hello = dict(m.fields)
         if hello["protocol"] != wire.PROTOCOL_VERSION:
             self._wrong_version(hello["protocol"])
+        if not 1 <= hello["n_channels"] <= wire.MAX_CHANNELS:
+            raise RigProtocolError(
+                f"{self.port}: the board declares {hello['n_channels']} channels, this "
+                f"driver takes 1 to {wire.MAX_CHANNELS}"
+            )
         return hello
 
     def _wrong_version(self, version: int) -> None:
@@ -281,7 +312,7 @@ class Rig:
 
         Parameters
         ----------
-        duties : array_like (3,)
+        duties : array_like (n_channels,)
             Duty of each motor in [-1, 1], positive pulls its tendon in. Numbers only:
             bools and strings are refused.
         hold : float
@@ -299,11 +330,11 @@ class Rig:
         TypeError
             A duty or ``hold`` that is not a number.
         ValueError
-            Not 3 duties, a duty outside [-1, 1], or ``hold`` not a positive time.
+            Not one duty per channel, a duty outside [-1, 1], or ``hold`` not a positive time.
         RigDisconnected
             The port is gone.
         """
-        d = _duties(duties)
+        d = _duties(duties, self.n_channels)
         if isinstance(hold, (bool, np.bool_)) or not isinstance(hold, numbers.Real):
             raise TypeError(f"hold must be a time in seconds, got {hold!r}")
         if not 0 < hold <= MAX_HOLD_S:
@@ -331,7 +362,7 @@ class Rig:
     def stop(self) -> None:
         """Stop every motor now (STOP_ALL)."""
         with self._write_lock:
-            self._duties = np.zeros(3, dtype=np.int64)
+            self._duties = np.zeros(self.n_channels, dtype=np.int64)
             self._hold = None
             self._check_alive()
             self._send("STOP_ALL")
@@ -424,11 +455,16 @@ class Rig:
                          typ.name if typ else hex(m.fields["offending_type"]))
                     )  # fmt: skip
                 elif m.name == "HELLO":
+                    if m.fields["n_channels"] != self.n_channels and self._gone is None:
+                        self._gone = RigProtocolError(
+                            f"the board came back with {m.fields['n_channels']} channels "
+                            f"instead of {self.n_channels}: open the rig again"
+                        )
                     self._board_resets += 1
                     self._unwrap.reset()
                     with self._write_lock:  # it booted with its motors off: keep them so
                         self._hold = None
-                        self._duties = np.zeros(3, dtype=np.int64)
+                        self._duties = np.zeros(self.n_channels, dtype=np.int64)
             self._cond.notify_all()
 
     def _store(self, rows: np.ndarray) -> None:
@@ -463,7 +499,7 @@ class Rig:
                 due = left <= LOOK_S
             try:
                 if due:
-                    self._duties = np.zeros(3, dtype=np.int64)
+                    self._duties = np.zeros(self.n_channels, dtype=np.int64)
                     self._hold = None
                     self._lapsed += 1
                     self._send("STOP_ALL")
@@ -480,7 +516,7 @@ class Rig:
                 pass
 
     def read(self, timeout: float = 0.0) -> np.ndarray:
-        """Samples that arrived since the last call (structured array, :data:`SAMPLE_DTYPE`).
+        """Samples that arrived since the last call (structured array, :attr:`sample_dtype`).
 
         Behind a paced port (``mock://?speed=max``) each call with nothing buffered runs
         the simulation one read further (a read timeout of board time, 50 ms), so a
@@ -566,6 +602,33 @@ class Rig:
             out["connected"] = int(self._gone is None)
         return out
 
+    # ------------------------------------------------------------------- the truth
+
+    @property
+    def truth_source(self):
+        """The plant's truth a simulated port declares (a
+        :class:`~origami_lab.rig.truth.TruthSource`), or None on a board, through the
+        browser, and on a recording. For scoring, ghosts and the tracker simulators
+        (:class:`~origami_lab.rig.trackers.MocapTracker`,
+        :class:`~origami_lab.rig.trackers.VideoTracker`); never for estimating."""
+        return self._truth
+
+    def truth(self, t=None):
+        """The plant's state at board time(s) ``t`` [s], or now; None without a plant.
+
+        Returns a :class:`~origami_lab.rig.plant.Truth` on the board's clock: fields of
+        shape ``np.shape(t) + ...`` (now: ``t`` a float, ``lengths`` (n,), ``tip`` (3,)).
+        None on hardware, through ``webserial://`` and on ``replay://`` (recordings
+        carry no truth): the one side channel, declared, never reached through the port.
+        """
+        return None if self._truth is None else self._truth.at(t)
+
+    @property
+    def paced_by_reader(self) -> bool:
+        """Whether the port's time only moves as the host reads (``mock://?speed=max``,
+        ``replay://?speed=max``): then :meth:`read` runs it along."""
+        return self._paced
+
     # ------------------------------------------------------------------- recording
 
     def record(self, path, *, calibration=None, schedule=None, flush_s: float = 0.25,
@@ -600,7 +663,7 @@ class Rig:
         if self._closing:
             return
         with self._write_lock:
-            self._duties = np.zeros(3, dtype=np.int64)  # no keepalive after this
+            self._duties = np.zeros(self.n_channels, dtype=np.int64)  # no keepalive after this
             self._hold = None
         if self._gone is None:
             for name, fields in (("STOP_ALL", {}), ("STREAM", {"enable": 0, "rate_hz": 0})):
@@ -628,8 +691,8 @@ class Rig:
                 f"board {h['board_id']:#010x}>")  # fmt: skip
 
 
-def _duties(duties) -> np.ndarray:
-    """``duties`` as 3 floats in [-1, 1], or a clear error (bools and strings refused)."""
+def _duties(duties, n: int = wire.N_CHANNELS) -> np.ndarray:
+    """``duties`` as ``n`` floats in [-1, 1], or a clear error (bools and strings refused)."""
     if isinstance(duties, (str, bytes)):
         raise TypeError(f"duties must be numbers, got a str: {duties!r}")
     items = np.asarray(duties, dtype=object).reshape(-1)
@@ -639,44 +702,10 @@ def _duties(duties) -> np.ndarray:
                 f"duties must be numbers, got a {type(x).__name__} ({x!r}) in {duties!r}"
             )
     d = np.asarray(duties, dtype=float)
-    if d.shape != (3,):
-        raise ValueError(f"duties needs 3 values (one per motor), got shape {d.shape}")
+    if d.shape != (n,):
+        raise ValueError(f"duties needs {n} values (one per motor), got shape {d.shape}")
     bad = ~(np.abs(d) <= 1.0)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise ValueError(f"duty of motor {i + 1} must be in [-1, 1], got {float(d[i])!r}")
     return d
-
-
-def samples_from_wire(s: np.ndarray, unwrap: TimeUnwrapper) -> np.ndarray:
-    """Decoded SAMPLE payloads (:data:`wire.SAMPLE_DTYPE`) → :data:`SAMPLE_DTYPE` rows."""
-    rows = np.empty(len(s), dtype=SAMPLE_DTYPE)
-    if len(s):
-        rows["t"] = unwrap(s["t_us"])
-    rows["counts"] = s["counts"]
-    rows["motors"] = s["motors"] / wire.DUTY_FULL_SCALE
-    rows["seq"] = s["seq"]
-    rows["flags"] = s["flags"]
-    return rows
-
-
-class TimeUnwrapper:
-    """Board microseconds (uint32, wrapping every 71.6 min) → seconds since boot."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self._wraps = 0
-        self._last: int | None = None
-        self.last_t = 0.0
-
-    def __call__(self, t_us: np.ndarray) -> np.ndarray:
-        t = t_us.astype(np.int64)
-        prev = np.concatenate([[t[0] if self._last is None else self._last], t[:-1]])
-        wraps = self._wraps + np.cumsum(t < prev - (1 << 31))
-        self._wraps = int(wraps[-1])
-        self._last = int(t[-1])
-        out = (t + (wraps << 32)) * 1e-6
-        self.last_t = float(out[-1])
-        return out
