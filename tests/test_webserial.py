@@ -25,6 +25,8 @@ except ImportError:  # pragma: no cover - depends on the machine
     sync_playwright = None
 
 SIM_TOOLS = ("make", "avr-gcc", "avr-size", "cc", "simavr")
+WAIT = 30.0
+"""Wall-time patience [s] for board time to pass: a loaded host runs the chip slower."""
 
 
 # ------------------------------------------------------------------ without a browser
@@ -257,10 +259,10 @@ def test_each_motor_moves_its_own_tendon(bridge, board, open_page):
             before = plant.snapshot()[0].copy()
             duties = np.zeros(3)
             duties[k] = 0.6
-            r.set_motors(duties)
-            r.read_for(0.6)
+            r.set_motors(duties, hold=2.0)
+            r.read_for(0.6, timeout=WAIT)
             r.stop()
-            r.read_for(0.2)
+            r.read_for(0.2, timeout=WAIT)
             moved = plant.snapshot()[0] - before
             assert moved[k] < -1e-3, f"motor {k + 1} did not pull tendon {k + 1} in: {moved}"
             others = np.delete(moved, k)
@@ -300,7 +302,7 @@ def test_unplug_mid_stream_keeps_the_buffered_samples(bridge, board, open_page):
     page = open_page(bridge, board)
     r = connected_rig(bridge, page)
     r.start_stream(200)
-    r.read_for(0.5)
+    r.read_for(0.5, timeout=WAIT)
     time.sleep(0.3)  # samples pile up unread in the driver's buffer
     board.unplug()
     t0 = time.monotonic()
@@ -321,7 +323,7 @@ def test_a_reloaded_tab_disconnects_then_takes_the_board_back_without_a_click(
     page = open_page(bridge, board)
     r = connected_rig(bridge, page)
     r.start_stream(50)
-    r.read_for(0.2)
+    r.read_for(0.2, timeout=WAIT)
     page.page.reload()
     with pytest.raises(rig.RigDisconnected, match=r"closed or reloaded|opened again"):
         for _ in range(100):
@@ -331,7 +333,7 @@ def test_a_reloaded_tab_disconnects_then_takes_the_board_back_without_a_click(
     bridge.wait_for_board(5)
     with rig.open_rig(f"webserial://?bridge={bridge.port}", timeout=10) as again:
         again.start_stream(50)
-        assert len(again.read_for(0.3)) > 5
+        assert len(again.read_for(0.3, timeout=WAIT)) > 5
 
 
 @pytest.mark.tool
@@ -407,7 +409,7 @@ def test_flashing_through_the_page_into_the_simulated_optiboot(bridge, open_page
         with rig.open_rig(f"webserial://?bridge={bridge.port}", timeout=10) as r:
             assert r.hello["firmware"] == "origami_rig"
             r.start_stream(100)
-            assert len(r.read_for(0.5)) > 20
+            assert len(r.read_for(0.5, timeout=WAIT)) > 20
     finally:
         board.close()
 
@@ -430,7 +432,7 @@ def test_the_panel_drives_the_board_through_the_page(bridge, board, open_page):
         assert panel.connect(), panel.message
         assert panel.rig.port == "webserial://"
         panel.start_streaming()
-        panel.rig.read_for(0.3)
+        panel.rig.read_for(0.3, timeout=WAIT)
         assert panel.streaming
     finally:
         panel.close()
