@@ -186,6 +186,8 @@ def read_hex(path: str | os.PathLike, target: Target = ATMEGA328P) -> tuple[dict
     from intelhex import IntelHex, IntelHexError
 
     path = Path(path)
+    if path.is_dir():
+        raise FlashError(f"firmware file {path} is a folder, not an Intel-hex file")
     if not path.is_file():
         raise FlashError(f"firmware file {path} does not exist")
     try:
@@ -194,6 +196,15 @@ def read_hex(path: str | os.PathLike, target: Target = ATMEGA328P) -> tuple[dict
         raise FlashError(f"{path} is not a valid Intel-hex file: {e}") from e
     except UnicodeDecodeError as e:
         raise FlashError(f"{path} is not a valid Intel-hex file (binary data: {e})") from e
+    try:
+        lines = path.read_bytes().split()
+    except OSError as e:
+        raise FlashError(f"cannot read {path}: {e}") from e
+    if not lines or lines[-1].upper() != b":00000001FF":
+        raise FlashError(
+            f"{path} does not end with Intel hex's end-of-file record (:00000001FF): "
+            "a download or build cut short? Flashing half a firmware is refused"
+        )
     n = len(ih)
     if n == 0:
         raise FlashError(f"{path} holds no data to write")

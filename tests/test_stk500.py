@@ -11,6 +11,7 @@ ports stand in for a board only where a real bootloader cannot be made to fail o
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -345,3 +346,12 @@ def test_read_hex_pads_partial_pages(tmp_path):
     assert n == 3 and list(pages) == [0x0100, 0x0180]
     assert pages[0x0100] == b"\xff" + b"\xaa" + b"\xff" * 126
     assert pages[0x0180] == b"\xbb\xcc" + b"\xff" * 126
+
+
+def test_a_hex_cut_short_or_a_folder_is_refused_before_the_port_is_touched(tmp_path, firmware_hex):
+    cut = tmp_path / "cut.hex"
+    cut.write_bytes(b"\n".join(Path(firmware_hex).read_bytes().split()[:3]) + b"\n")
+    with pytest.raises(flash.FlashError, match="end-of-file record"):
+        stk500.read_hex(cut)
+    with pytest.raises(flash.FlashError, match="is a folder"):
+        stk500.read_hex(tmp_path)

@@ -251,9 +251,14 @@ class Rig:
             if time.monotonic() >= next_ask:
                 self._send("GET_HELLO")
                 next_ask = time.monotonic() + 0.3
+        how = (
+            "flash.flash_firmware('webserial://', via='builtin') in a cell"
+            if str(self.port).startswith("webserial:")
+            else "origami-lab flash"
+        )
         raise RigTimeout(
             f"{self.port}: no HELLO within {timeout:g} s at {self.serial.baudrate} baud -- "
-            "is the origami_rig firmware flashed (origami-lab flash) and the port right? "
+            f"is the origami_rig firmware flashed ({how}) and the port right? "
             f"(decoder saw {self._decoder.stats['bytes']} bytes)"
         )
 
