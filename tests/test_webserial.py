@@ -431,6 +431,8 @@ def test_the_panel_drives_the_board_through_the_page(bridge, board, open_page):
         bridge.wait_for_board(10)
         assert panel.connect(), panel.message
         assert panel.rig.port == "webserial://"
+        assert panel.rig.truth() is None  # a real board (through the browser) has no truth
+        assert panel.rig.hello["n_channels"] == 3 and panel.rig.chain is not None
         panel.start_streaming()
         panel.rig.read_for(0.3, timeout=WAIT)
         assert panel.streaming
