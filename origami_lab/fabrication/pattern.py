@@ -1,151 +1,23 @@
-"""The Yoshimura crease pattern of the manipulator: flat pattern, laser files, folded shape.
+"""The :class:`YoshimuraPattern` dataclass: parameters, derived geometry, topology, creases.
 
-Sec. II-A of Parvaresh et al. gives the unit cell only by five lengths, ``a1 = 50``,
-``a2 = 78``, ``a3 = 28``, ``h0 = 3.5``, ``h1 = 19.5`` mm (Fig. 1B, whose drawing is not
-available), and says: Yoshimura pattern, flat prismatic rings between axial units, tendon
-holes at the corners, triangular patches on the corners, a rolled seam closed with
-double-sided tape, cut on a VLS 2.30 in 0.1 mm PET.
-
-Interpretation (assumption, the drawing being unavailable)
-----------------------------------------------------------
-The numbers satisfy ``a2 = a1 + a3`` exactly, which reads as a *truncated* Yoshimura:
-
-* the **flat prismatic ring** (height ``h0``) is a prism over a 2n-gon whose sides alternate
-  between a long face ``a1`` and a short corner facet ``a3`` (a triangle with its corners
-  cut off for the default ``n_sides = 3``); all its vertices lie on one circle;
-* above a ring, one **row** of height ``h1`` holds, over every long face, a triangle with
-  base ``a1`` and apex on the mid-level crease, and over every corner a trapezoid with
-  bottom ``a3`` and top ``a2`` -- the triangle's half base plus the corner plus the next
-  triangle's half base, hence ``a2 = a1 + a3``, the condition for the strip to be straight;
-* the **mid-level** (valley) crease is a regular n-gon of side ``a2`` rotated by π/n from
-  the ring's corners, as in a classic Yoshimura; the row above it is the mirror image, and
-  the next ring follows. One **axial unit** = ring + two rows; a tube of ``n_units`` units
-  has ``n_units + 1`` rings.
-* With ``a3 → 0`` this is the classic Yoshimura (n-gon rings, triangles only).
-
-The **corners** are the ``a3`` facets; the three tendons sit at corners 120° apart (every
-corner for ``n_sides = 3``, alternate corners for 6), their holes in the corner trapezoids
-just beside each ring, where the triangular patches reinforce them.
-
-Folding (a geometric fact the model has to live with)
------------------------------------------------------
-With flat rings and rigid panels a Yoshimura unit does **not** fold continuously: under the
-tube's n-fold mirror symmetry the ring and the mid-level polygon have fixed sizes, so one
-crease length (the leg from ring to mid-level) fixes the height. The rigid folded state is
-unique: the **rest state**, exactly isometric to the flat sheet, with the triangles tilted
-by ``β_rest``, ``cos β_rest = (r_mid - p1) / h1``. The real tube contracts by panel
-bending (Yoshimura tubes are bistable, which is why the paper adds rings) until the rings
-touch. This module models that contraction with one parameter, the tilt ``β`` of the
-``a1`` triangles from the ring plane: the triangles stay rigid and hinge on their ring
-edges, so every crease keeps its length **except the mid-level valley**, which stretches
-(:meth:`YoshimuraPattern.mid_crease_strain`, 0 at rest) along with the corner trapezoids.
-Unit height: ``h(β) = h0 + 2 h1 sin β`` from ``β_rest`` (rest) to 0 (rings in contact).
-
-Units: SI (m, rad) in the API; the laser files are in millimetres.
+The folded mesh, the nesting on the sheet, the laser files and the plot live in
+:mod:`.mesh`, :mod:`.nesting`, :mod:`.export` and :mod:`.plot`; the methods here delegate.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType
 
 import numpy as np
 
-MM = 1e-3  # metres per millimetre
-
-_EPS = 1e-9  # [m] coordinate tolerance for merging pattern segments
-
-
-@dataclass(frozen=True)
-class LaserSettings:
-    """Laser settings of Sec. II-A (VLS/ULS 2.30 on 0.1 mm PET), written into every file.
-
-    Speeds and powers are the driver's percentages (hence the ``_pct`` names).
-    """
-
-    machine: str = "Universal Laser Systems VLS 2.30"
-    material: str = "PET sheet, 0.1 mm"
-    fold_speed_pct: float = 80.0
-    fold_power_pct: float = 9.0
-    cut_speed_pct: float = 22.0
-    cut_power_pct: float = 9.0
-
-    def describe(self) -> str:
-        """One line for file metadata and the docs."""
-        return (
-            f"{self.machine} on {self.material}: folds (mountain and valley) "
-            f"{self.fold_speed_pct:g}% speed {self.fold_power_pct:g}% power; "
-            f"cuts {self.cut_speed_pct:g}% speed {self.cut_power_pct:g}% power"
-        )
-
-    def for_operation(self, op: str) -> tuple[float, float]:
-        """(speed_pct, power_pct) for ``"cut"``, ``"mountain"`` or ``"valley"``."""
-        if op == "cut":
-            return self.cut_speed_pct, self.cut_power_pct
-        if op in ("mountain", "valley"):
-            return self.fold_speed_pct, self.fold_power_pct
-        raise ValueError(f"operation must be 'cut', 'mountain' or 'valley', got {op!r}")
-
-
-#: The largest laser bed a sheet may fill, (long side, short side) [m]: 3210 × 2210 mm,
-#: the working area of the largest flatbed CO2 laser cutters sold (large-format machines
-#: such as Trotec's SP3000). Assumption: no teaching lab has a bigger bed, so a bigger
-#: sheet is a slip (metres typed for millimetres), and refusing it also bounds the work
-#: of laying parts out on it.
-LARGEST_BED = (3.21, 2.21)
-
-
-@dataclass(frozen=True)
-class Sheet:
-    """A sheet of PET on the laser bed: ``width`` × ``height`` [m], either way round no
-    larger than :data:`LARGEST_BED`."""
-
-    width: float
-    height: float
-    name: str = "custom"
-
-    def __post_init__(self) -> None:
-        w, h = self.width, self.height
-        positive = w > 0 and h > 0  # NaN fails too
-        if not (positive and max(w, h) <= LARGEST_BED[0] and min(w, h) <= LARGEST_BED[1]):
-            raise ValueError(
-                f"sheet size must be positive and fit the largest laser bed, "
-                f"{LARGEST_BED[0] / MM:g} × {LARGEST_BED[1] / MM:g} mm, got {w!r} m × {h!r} m"
-            )
-
-    def __str__(self) -> str:
-        return f"{self.name} ({self.width / MM:g} × {self.height / MM:g} mm)"
-
-
-#: Named sheets. ``vls230`` is the VLS 2.30's 16 × 12 in bed (assumption: the PET is cut to
-#: the bed; A3 is wider than it).
-SHEETS = MappingProxyType(
-    {
-        "vls230": Sheet(0.4064, 0.3048, "vls230"),
-        "a3": Sheet(0.420, 0.297, "A3"),
-        "a4": Sheet(0.297, 0.210, "A4"),
-        "letter": Sheet(0.2794, 0.2159, "letter"),
-    }
-)
-
-
-def parse_sheet(text: str) -> Sheet:
-    """A sheet from a name in :data:`SHEETS` (any case) or ``"WxH"`` in millimetres."""
-    key = text.strip().lower()
-    if key in SHEETS:
-        return SHEETS[key]
-    parts = key.replace("×", "x").split("x")
-    try:
-        w, h = (float(p) for p in parts)
-    except ValueError:
-        raise ValueError(
-            f"sheet must be one of {', '.join(SHEETS)} or WIDTHxHEIGHT in mm, got {text!r}"
-        ) from None
-    return Sheet(w * MM, h * MM, f"{w:g}x{h:g}mm")
+from origami_lab.fabrication import export, mesh, nesting
+from origami_lab.fabrication import plot as plotting
+from origami_lab.fabrication._units import _EPS, MM
+from origami_lab.fabrication.export import LaserSettings
+from origami_lab.fabrication.nesting import SHEETS, Sheet, parse_sheet
 
 
 @dataclass(frozen=True)
@@ -176,7 +48,7 @@ _Key = tuple[int, str, int]
 
 @dataclass(frozen=True)
 class YoshimuraPattern:
-    """The manipulator's truncated-Yoshimura tube, flat and folded (see the module notes).
+    """The manipulator's truncated-Yoshimura tube, flat and folded (see the package notes).
 
     Parameters
     ----------
@@ -401,7 +273,7 @@ class YoshimuraPattern:
     def mid_crease_strain(self, fold_angle) -> np.ndarray:
         """Strain of the mid-level valley at fold ``β`` [-]: 0 at rest, > 0 when compressed.
 
-        The only crease that cannot keep its length (see the module notes).
+        The only crease that cannot keep its length (see the package notes).
         """
         side = 2 * self.mid_radius(fold_angle) * math.sin(math.pi / self.n_sides)
         return side / self.a2 - 1
@@ -494,39 +366,10 @@ class YoshimuraPattern:
     # ------------------------------------------------------------------ folded mesh
     def _xyz(self, keys: list[_Key], levels, beta_per_unit: np.ndarray) -> np.ndarray:
         """3D positions [m] of vertex keys, unit j folded to ``beta_per_unit[j]``."""
-        n = self.n_sides
-        # height of each level: rings keep h0, each row rises h1 sin β of its unit
-        z, unit = [0.0], 0
-        for i in range(1, len(levels)):
-            if levels[i - 1][0] == "R" and levels[i][0] == "R":
-                dz = self.h0
-            else:
-                dz = self.h1 * math.sin(beta_per_unit[unit])
-            if levels[i][0] == "R" and levels[i - 1][0] == "M":
-                unit += 1
-            z.append(z[-1] + dz)
-        half3 = self._half_angles[1]
-        out = np.empty((len(keys), 3))
-        for row, (level, tag, k) in enumerate(keys):
-            phi = np.pi / 2 + 2 * np.pi * (k % n) / n
-            if tag == "A":
-                j = sum(1 for lv in levels[:level] if lv[0] == "M")
-                r, phi = self.mid_radius(beta_per_unit[j]), phi + np.pi / n
-            else:
-                r, phi = self.ring_radius, phi + (half3 if tag == "C+" else -half3)
-            out[row] = (r * math.cos(phi), r * math.sin(phi), z[level])
-        return out
+        return mesh._xyz(self, keys, levels, beta_per_unit)
 
     def _mesh(self, levels, beta_per_unit):
-        n = self.n_sides
-        panels = self._panels(levels)
-        keys = sorted({(lv, t, k % n) for p in panels for (lv, t, k) in p})
-        index = {key: i for i, key in enumerate(keys)}
-        faces = []
-        for p in panels:  # fan-triangulate; panels are convex
-            ids = [index[(lv, t, k % n)] for (lv, t, k) in p]
-            faces += [(ids[0], ids[j], ids[j + 1]) for j in range(1, len(ids) - 1)]
-        return self._xyz(keys, levels, beta_per_unit), np.array(faces, dtype=int), keys
+        return mesh._mesh(self, levels, beta_per_unit)
 
     def unit_mesh(self, fold_angle=None) -> tuple[np.ndarray, np.ndarray]:
         """Folded surface of one axial unit with both its rings, for a viewer.
@@ -542,29 +385,17 @@ class YoshimuraPattern:
             corner 0 (tendon 1) on +y.
         faces : (F, 3) int array, counter-clockwise seen from outside.
         """
-        beta = self.rest_fold_angle if fold_angle is None else fold_angle
-        beta = np.full(1, float(self._fold(beta)))
-        v, f, _ = self._mesh(self._unit_levels(), beta)
-        return v, f
+        return mesh.unit_mesh(self, fold_angle)
 
     def tube_mesh(self, fold_angle=None) -> tuple[np.ndarray, np.ndarray]:
         """Folded surface of the whole straight tube: ``(vertices (V, 3) m, faces (F, 3))``.
 
         ``fold_angle`` is one β [rad] for all units or an ``(n_units,)`` array.
         """
-        beta = self.rest_fold_angle if fold_angle is None else fold_angle
-        beta = np.broadcast_to(self._fold(beta), (self.n_units,))
-        v, f, _ = self._mesh(self._levels(), beta)
-        return v, f
+        return mesh.tube_mesh(self, fold_angle)
 
     def _unit_levels(self):
-        return [
-            ("R", 0.0),
-            ("R", self.h0),
-            ("M", self.h0 + self.h1),
-            ("R", self.h0 + 2 * self.h1),
-            ("R", 2 * self.h0 + 2 * self.h1),
-        ]
+        return mesh._unit_levels(self)
 
     def unit_edges(self, fold_angle=None) -> dict[str, np.ndarray]:
         """Edges of :meth:`unit_mesh` by role, with their flat and folded lengths [m].
@@ -573,25 +404,7 @@ class YoshimuraPattern:
         crease families of :class:`Segment`, ``boundary`` (cut edges) and ``panel``
         (diagonals of the meshing, not creases). For checking that paper does not stretch.
         """
-        levels = self._unit_levels()
-        beta = self.rest_fold_angle if fold_angle is None else fold_angle
-        v, _, keys = self._mesh(levels, np.full(1, float(self._fold(beta))))
-        n = self.n_sides
-        index = {key: i for i, key in enumerate(keys)}
-        out: dict[str, list] = {}
-        for p in self._panels(levels):
-            flat = [self._flat_xy(key, levels) for key in p]
-            ids = [index[(lv, t, k % n)] for (lv, t, k) in p]
-            m = len(p)
-            pairs = [(i, (i + 1) % m) for i in range(m)] + [(0, j) for j in range(2, m - 1)]
-            for i, j in pairs:
-                role = self._role(p[i], p[j], len(levels)) if (j - i) % m in (1, m - 1) else "panel"
-                lengths = (
-                    math.dist(flat[i], flat[j]),
-                    float(np.linalg.norm(v[ids[i]] - v[ids[j]])),
-                )
-                out.setdefault(role, []).append(lengths)
-        return {role: np.array(rows) for role, rows in out.items()}
+        return mesh.unit_edges(self, fold_angle)
 
     def fold_kinds(self) -> dict[str, str]:
         """Mountain or valley for each crease role, read off the folded rest state.
@@ -599,31 +412,7 @@ class YoshimuraPattern:
         A crease is a mountain (seen from outside, the printed side) where the surface is
         convex. Computed from the mesh, so the drawing follows the geometry.
         """
-        levels = self._unit_levels()
-        v, _, keys = self._mesh(levels, np.full(1, self.rest_fold_angle))
-        n = self.n_sides
-        index = {key: i for i, key in enumerate(keys)}
-        edge_faces: dict[frozenset, list] = {}
-        for p in self._panels(levels):
-            ids = [index[(lv, t, k % n)] for (lv, t, k) in p]
-            pts = v[ids]
-            normal = np.cross(pts[1] - pts[0], pts[2] - pts[0])
-            for i in range(len(p)):
-                a, b = p[i], p[(i + 1) % len(p)]
-                e = frozenset({(a[0], a[1], a[2] % n), (b[0], b[1], b[2] % n)})
-                edge_faces.setdefault(e, []).append((normal, pts, self._role(a, b, len(levels))))
-        kinds: dict[str, set] = {}
-        for faces in edge_faces.values():
-            if len(faces) != 2:
-                continue
-            (n1, pts1, role), (_, pts2, _) = faces
-            far = pts2.mean(axis=0)  # the neighbour's centroid: behind face 1 if convex
-            convex = np.dot(far - pts1.mean(axis=0), n1) < 0
-            kinds.setdefault(role, set()).add("mountain" if convex else "valley")
-        for role, found in kinds.items():
-            if len(found) != 1:  # pragma: no cover - a geometry bug, not a user error
-                raise RuntimeError(f"crease role {role} folds both ways: {found}")
-        return {role: found.pop() for role, found in kinds.items()}
+        return mesh.fold_kinds(self)
 
     # ------------------------------------------------------------------ flat pattern
     @property
@@ -688,15 +477,11 @@ class YoshimuraPattern:
         return np.array([(x, y) for y in ys for x in xs])
 
     def _patch_outline(self) -> np.ndarray:
-        b, h = self.a3, self.patch_height
-        return np.array([(0.0, 0.0), (b, 0.0), (b / 2, h)])
+        return nesting._patch_outline(self)
 
     def _patch_grid(self, width: float, height: float) -> tuple[int, int]:
         """(columns, rows) of patches that fit a free rectangle [m]."""
-        g = self.margin
-        cols = int((width + g + _EPS) // (self.a3 + g))
-        rows = int((height + g + _EPS) // (self.patch_height + g))
-        return max(cols, 0), max(rows, 0)
+        return nesting._patch_grid(self, width, height)
 
     def layout(self) -> dict:
         """Where the parts go on the sheet [m, y up]: ``{"strip": (x, y), "patches": [...]}``.
@@ -704,59 +489,14 @@ class YoshimuraPattern:
         Patches fill columns to the right of the strip, then rows above it.
         Raises ``ValueError`` if the pattern does not fit :attr:`sheet`.
         """
-        return self._check_fits()
+        return nesting.layout(self)
 
     def _check_fits(self) -> dict:
-        m, (w, h) = self.margin, self.strip_size
-        sw, sh = self.sheet.width, self.sheet.height
-        need = self.n_holes
-        if w + 2 * m > sw + _EPS or h + 2 * m > sh + _EPS:
-            raise ValueError(
-                f"pattern does not fit: the strip is {w / MM:.1f} × {h / MM:.1f} mm, the sheet "
-                f"{self.sheet} leaves {(sw - 2 * m) / MM:.1f} × {(sh - 2 * m) / MM:.1f} mm "
-                f"inside {m / MM:g} mm margins; use a larger sheet or fewer units "
-                f"(n_units = {self.n_units})"
-            )
-        # Two blocks of free places: columns right of the strip, then rows above it. Only
-        # the places the pattern needs are listed (a large sheet has millions).
-        dx, dy = self.a3 + m, self.patch_height + m
-        right = self._patch_grid(sw - w - 3 * m, sh - 2 * m)
-        above = self._patch_grid(w, sh - h - 3 * m)
-        n_right, n_above = right[0] * right[1], above[0] * above[1]
-        if n_right + n_above < need:
-            raise ValueError(
-                f"pattern does not fit: the {w / MM:.1f} × {h / MM:.1f} mm strip fits the sheet "
-                f"{self.sheet} but only {n_right + n_above} of its {need} reinforcement patches "
-                f"({self.a3 / MM:g} × {self.patch_height / MM:g} mm) do; use a larger sheet"
-            )
-        patches = []
-        for k in range(min(need, n_right)):  # column by column
-            c, r = divmod(k, right[1])
-            patches.append((2 * m + w + c * dx, m + r * dy))
-        for k in range(need - len(patches)):  # then row by row
-            r, c = divmod(k, above[0])
-            patches.append((m + c * dx, 2 * m + h + r * dy))
-        return {"strip": (m, m), "patches": patches}
+        return nesting._check_fits(self)
 
     def _operations(self) -> dict[str, list]:
         """Sheet-placed geometry [m, y up] by operation: lines, polygons and circles."""
-        lay = self.layout()
-        sx, sy = lay["strip"]
-        w, h = self.strip_size
-        ops: dict[str, list] = {"cut": [], "mountain": [], "valley": []}
-        ops["cut"].append(("polygon", np.add([(0, 0), (w, 0), (w, h), (0, h)], (sx, sy))))
-        r = self.hole_diameter / 2
-        for x, y in self.hole_centres():
-            ops["cut"].append(("circle", (sx + x, sy + y), r))
-        tri = self._patch_outline()
-        for px, py in lay["patches"]:
-            ops["cut"].append(("polygon", np.add(tri, (px, py))))
-            ops["cut"].append(("circle", (px + self.a3 / 2, py + self.hole_offset), r))
-        for seg in self.creases():
-            ops[seg.kind].append(
-                ("line", (sx + seg.p0[0], sy + seg.p0[1]), (sx + seg.p1[0], sy + seg.p1[1]))
-            )
-        return ops
+        return nesting._operations(self)
 
     def expected_counts(self) -> dict[str, dict[str, int]]:
         """Entities per operation, counted from the parameters alone (not from the drawing).
@@ -767,47 +507,11 @@ class YoshimuraPattern:
         row; n mid pieces per unit. The tab repeats the seam's long-face pieces (one per
         ring edge), one leg per row and one mid piece per unit.
         """
-        n, u = self.n_sides, self.n_units
-        ring_edges, rows = 2 * u, 2 * u
-        per_role = {
-            "ring_corner": 2 * n * (u + 1),
-            "ring_a3": n * ring_edges,
-            "ring_a1": (n + 1) * ring_edges + ring_edges,
-            "leg": 2 * n * rows + rows,
-            "mid": n * u + u,
-        }
-        kinds = self.fold_kinds()
-        counts = {
-            op: {"line": 0, "polygon": 0, "circle": 0} for op in ("cut", "mountain", "valley")
-        }
-        for role, count in per_role.items():
-            counts[kinds[role]]["line"] += count
-        counts["cut"]["polygon"] = 1 + self.n_holes  # outline + one patch per hole
-        counts["cut"]["circle"] = 2 * self.n_holes  # holes in the strip and the patches
-        return counts
+        return export.expected_counts(self)
 
     def metadata(self) -> dict[str, str]:
         """Key facts written into both files."""
-        w, h = self.strip_size
-        return {
-            "title": f"origami_lab Yoshimura tube, {self.n_units} units, {self.n_sides} corners",
-            "laser": self.laser.describe(),
-            "laser_machine": self.laser.machine,
-            "material": self.laser.material,
-            "fold_speed_pct": f"{self.laser.fold_speed_pct:g}",
-            "fold_power_pct": f"{self.laser.fold_power_pct:g}",
-            "cut_speed_pct": f"{self.laser.cut_speed_pct:g}",
-            "cut_power_pct": f"{self.laser.cut_power_pct:g}",
-            "unit_cell_mm": (
-                f"a1={self.a1 / MM:g} a2={self.a2 / MM:g} a3={self.a3 / MM:g} "
-                f"h0={self.h0 / MM:g} h1={self.h1 / MM:g}"
-            ),
-            "strip_mm": f"{w / MM:.2f} x {h / MM:.2f}",
-            "sheet": str(self.sheet),
-            "convention": "red = cut, black dashed = valley, black solid = mountain "
-            "(seen from the outside of the tube)",
-            "tendon_hole_radius_mm": f"{self.tendon_hole_radius / MM:.3f}",
-        }
+        return export.metadata(self)
 
     # ------------------------------------------------------------------ export
     def to_svg(self, path, stroke_width: float = 0.0000254) -> Path:
@@ -817,169 +521,22 @@ class YoshimuraPattern:
         speed and power as ``data-`` attributes; the settings also in ``<metadata>``.
         ``stroke_width`` [m] defaults to the ULS vector hairline, 0.001 in.
         """
-        path = Path(path)
-        path.write_text(self.svg_string(stroke_width), encoding="utf-8")
-        return path
+        return export.to_svg(self, path, stroke_width)
 
     def svg_string(self, stroke_width: float = 0.0000254) -> str:
         """The SVG document as text (see :meth:`to_svg`)."""
-        sw, sh = self.sheet.width / MM, self.sheet.height / MM
-        ns = "http://www.w3.org/2000/svg"
-        ET.register_namespace("", ns)
-        root = ET.Element(
-            f"{{{ns}}}svg",
-            {
-                "width": f"{sw:g}mm",
-                "height": f"{sh:g}mm",
-                "viewBox": f"0 0 {sw:g} {sh:g}",
-                "version": "1.1",
-            },
-        )
-        meta = self.metadata()
-        ET.SubElement(root, f"{{{ns}}}title").text = meta["title"]
-        ET.SubElement(
-            root, f"{{{ns}}}desc"
-        ).text = f"Laser settings: {meta['laser']}. {meta['convention']}. Units: mm."
-        md = ET.SubElement(root, f"{{{ns}}}metadata")
-        ET.SubElement(
-            md, "{urn:origami-lab:laser}settings", {k: v for k, v in meta.items() if k != "title"}
-        )
-        styles = {
-            "cut": {"stroke": "#ff0000"},
-            "mountain": {"stroke": "#000000"},
-            "valley": {"stroke": "#000000", "stroke-dasharray": "1.5 1"},
-        }
-        width = f"{stroke_width / MM:g}"
-        for op, items in self._operations().items():
-            speed, power = self.laser.for_operation(op)
-            g = ET.SubElement(
-                root,
-                f"{{{ns}}}g",
-                {
-                    "id": op,
-                    "fill": "none",
-                    "stroke-width": width,
-                    "data-laser-speed-pct": f"{speed:g}",
-                    "data-laser-power-pct": f"{power:g}",
-                    **styles[op],
-                },
-            )
-            for item in items:
-                if item[0] == "line":
-                    (x0, y0), (x1, y1) = item[1], item[2]
-                    ET.SubElement(
-                        g,
-                        f"{{{ns}}}line",
-                        {
-                            "x1": _mm(x0),
-                            "y1": _mm(self.sheet.height - y0),
-                            "x2": _mm(x1),
-                            "y2": _mm(self.sheet.height - y1),
-                        },
-                    )
-                elif item[0] == "polygon":
-                    pts = " ".join(f"{_mm(x)},{_mm(self.sheet.height - y)}" for x, y in item[1])
-                    ET.SubElement(g, f"{{{ns}}}polygon", {"points": pts})
-                else:
-                    (x, y), r = item[1], item[2]
-                    ET.SubElement(
-                        g,
-                        f"{{{ns}}}circle",
-                        {"cx": _mm(x), "cy": _mm(self.sheet.height - y), "r": _mm(r)},
-                    )
-        ET.indent(root)
-        return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+        return export.svg_string(self, stroke_width)
 
     def to_dxf(self, path) -> Path:
         """Write the pattern as DXF (ezdxf, R2010, millimetres) with layers CUT, MOUNTAIN,
         VALLEY; the laser settings go into the header's custom properties and the layers'
         descriptions. Returns the path.
         """
-        import ezdxf
-        from ezdxf import units
-
-        path = Path(path)
-        doc = ezdxf.new("R2010", setup=True)
-        doc.units = units.MM
-        for key, value in self.metadata().items():
-            doc.header.custom_vars.append(key, value)
-        layer_style = {
-            "CUT": (1, "CONTINUOUS"),
-            "MOUNTAIN": (7, "CONTINUOUS"),
-            "VALLEY": (7, "DASHED"),
-        }
-        for name, (color, linetype) in layer_style.items():
-            layer = doc.layers.add(name, color=color, linetype=linetype)
-            speed, power = self.laser.for_operation(name.lower())
-            layer.description = f"{speed:g}% speed {power:g}% power ({self.laser.machine})"
-        msp = doc.modelspace()
-        for op, items in self._operations().items():
-            attrs = {"layer": op.upper()}
-            for item in items:
-                if item[0] == "line":
-                    msp.add_line(_pt(item[1]), _pt(item[2]), dxfattribs=attrs)
-                elif item[0] == "polygon":
-                    msp.add_lwpolyline([_pt(p) for p in item[1]], close=True, dxfattribs=attrs)
-                else:
-                    msp.add_circle(_pt(item[1]), item[2] / MM, dxfattribs=attrs)
-        doc.saveas(path)
-        return path
+        return export.to_dxf(self, path)
 
     def plot(self, ax=None):
         """Draw the sheet as the laser sees it (mm) on a matplotlib axes; returns the axes."""
-        import matplotlib.pyplot as plt
-        from matplotlib.patches import Circle, Polygon, Rectangle
-
-        if ax is None:
-            _, ax = plt.subplots(figsize=(9, 9 * self.sheet.height / self.sheet.width))
-        ax.add_patch(
-            Rectangle(
-                (0, 0),
-                self.sheet.width / MM,
-                self.sheet.height / MM,
-                fill=False,
-                edgecolor="0.7",
-                linestyle=":",
-            )
-        )
-        style = {
-            "mountain": {"color": "k", "lw": 0.8},
-            "valley": {"color": "k", "lw": 0.8, "ls": (0, (3, 2))},
-        }
-        for op, items in self._operations().items():
-            for item in items:
-                if item[0] == "line":
-                    (x0, y0), (x1, y1) = item[1], item[2]
-                    ax.plot([x0 / MM, x1 / MM], [y0 / MM, y1 / MM], **style[op])
-                elif item[0] == "polygon":
-                    ax.add_patch(Polygon(item[1] / MM, fill=False, edgecolor="r", lw=0.8))
-                else:
-                    ax.add_patch(
-                        Circle(
-                            np.asarray(item[1]) / MM,
-                            item[2] / MM,
-                            fill=False,
-                            edgecolor="r",
-                            lw=0.8,
-                        )
-                    )
-        ax.set_aspect("equal")
-        ax.set_xlim(0, self.sheet.width / MM)
-        ax.set_ylim(0, self.sheet.height / MM)
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.set_title(
-            f"{self.n_units} units on {self.sheet}: red cut, black mountain, dashed valley"
-        )
-        return ax
-
-
-def _mm(value: float) -> str:
-    return f"{value / MM:.4f}"
-
-
-def _pt(p) -> tuple[float, float]:
-    return (p[0] / MM, p[1] / MM)
+        return plotting.plot(self, ax)
 
 
 def _split_at(seg, x_cut):

@@ -1,0 +1,59 @@
+"""Drawing the sheet as the laser sees it, on matplotlib axes."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from origami_lab.fabrication._units import MM
+
+if TYPE_CHECKING:
+    from origami_lab.fabrication.pattern import YoshimuraPattern
+
+
+def plot(pat: YoshimuraPattern, ax=None):
+    """Implements :meth:`YoshimuraPattern.plot` (documented there)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(9, 9 * pat.sheet.height / pat.sheet.width))
+    ax.add_patch(
+        Rectangle(
+            (0, 0),
+            pat.sheet.width / MM,
+            pat.sheet.height / MM,
+            fill=False,
+            edgecolor="0.7",
+            linestyle=":",
+        )
+    )
+    style = {
+        "mountain": {"color": "k", "lw": 0.8},
+        "valley": {"color": "k", "lw": 0.8, "ls": (0, (3, 2))},
+    }
+    for op, items in pat._operations().items():
+        for item in items:
+            if item[0] == "line":
+                (x0, y0), (x1, y1) = item[1], item[2]
+                ax.plot([x0 / MM, x1 / MM], [y0 / MM, y1 / MM], **style[op])
+            elif item[0] == "polygon":
+                ax.add_patch(Polygon(item[1] / MM, fill=False, edgecolor="r", lw=0.8))
+            else:
+                ax.add_patch(
+                    Circle(
+                        np.asarray(item[1]) / MM,
+                        item[2] / MM,
+                        fill=False,
+                        edgecolor="r",
+                        lw=0.8,
+                    )
+                )
+    ax.set_aspect("equal")
+    ax.set_xlim(0, pat.sheet.width / MM)
+    ax.set_ylim(0, pat.sheet.height / MM)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(f"{pat.n_units} units on {pat.sheet}: red cut, black mountain, dashed valley")
+    return ax
