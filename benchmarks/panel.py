@@ -45,10 +45,11 @@ def in_process(seconds: float) -> None:
             panel.start_streaming()
             panel.tendon_sliders[1].value = 135.0
             time.sleep(1.0)
-            busy, rate = _cpu_rate(seconds, time.process_time, lambda: panel.n_steps)
+            ticks = (lambda p: lambda: p.n_steps)(panel)
+            busy, rate = _cpu_rate(seconds, time.process_time, ticks)
             panel.stop_streaming()
             time.sleep(0.5)
-            idle, _ = _cpu_rate(seconds, time.process_time, lambda: panel.n_steps)
+            idle, _ = _cpu_rate(seconds, time.process_time, ticks)
         finally:
             panel.close()
         label = "with the 3D view" if viewer is None else "without the 3D view"

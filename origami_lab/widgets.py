@@ -14,18 +14,30 @@ reconstructed from the threads' resistance (:mod:`origami_lab.reconstruction`) a
 the motors. The plant's truth is never used to control; on the mock it is drawn as an
 orange ghost beside the estimate, so the sensing error shows.
 
-One tick, :meth:`LabPanel.step`, is read → reconstruct → control → viewer → readouts.
-While streaming, one background thread calls it a few times a second (as TCLab's
-widget updates from a periodic callback), so no cell blocks and the sliders stay alive;
-tests and headless notebooks call :meth:`~LabPanel.step` themselves instead. Slider
+One tick, :meth:`LabPanel.step`, is read → reconstruct → control → viewer → plot →
+readouts. While streaming, one background thread calls it a few times a second (as
+TCLab's widget updates from a periodic callback), so no cell blocks and the sliders stay
+alive; tests and headless notebooks call :meth:`~LabPanel.step` themselves instead. Slider
 callbacks only set the target: nothing is written to the rig from a callback, and the
 motor command goes out at most once per ``command_interval`` of the rig's clock.
+
+What a tick costs the kernel is kept small, since a hub runs one panel per student: the
+3D view and the live plot are drawn by the browser (the kernel sends a frame of
+transforms and a row of numbers to the viewer's server, see
+:mod:`origami_lab.viewer.plot`), and the readouts are refreshed a few times a second.
+
+Threads: the updater thread reads the rig, controls and feeds the viewer, so a cell that
+blocks the kernel does not stop the rig or the 3D view. Widgets are only ever changed on
+the thread that built the panel (the kernel's event loop): the updater hands its changes
+to that loop (latest wins), because ipykernel 7.0.x cannot send a widget's message from
+another thread (``LookupError: <ContextVar name='shell_parent'>``, ipython/ipykernel#1450).
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextvars
 import html
-import io
 import threading
 import time
 from collections import deque
@@ -163,10 +175,10 @@ class LabPanel:
     command_interval : float
         Shortest time between two motor commands [s] of the rig's clock (board time, so
         a ``speed=max`` mock is limited in its own time).
-    plot_interval : float
-        Shortest wall time between two redraws of the live plot [s].
+    readout_interval : float
+        Shortest wall time between two refreshes of the readouts [s].
     plot_window : float
-        Time shown by the live plot [s].
+        Time shown by the live plot [s] (the browser draws it from the rows it is sent).
     connect_timeout : float
         How long *Connect* waits for the board's HELLO [s].
     record_path : str
@@ -174,7 +186,9 @@ class LabPanel:
 
     Attributes
     ----------
-    target : ndarray (3,) or None
+    n_tendons : int
+        Tendons (and sliders, motors), from the geometry.
+    target : ndarray (n_tendons,) or None
         Target tendon lengths [m]; None leaves the motors off.
     estimate : Trajectory or None
         The last block reconstructed (``estimate.lengths[-1]`` is the newest estimate).
@@ -196,7 +210,7 @@ class LabPanel:
         rate_hz: int = 50,
         refresh_hz: float = 20.0,
         command_interval: float = 0.05,
-        plot_interval: float = 0.5,
+        readout_interval: float = 0.25,
         plot_window: float = 20.0,
         connect_timeout: float = 3.0,
         record_path: str = "live_rig.rec",
@@ -222,18 +236,19 @@ class LabPanel:
         self.rate_hz = estimator.fs_hz
         self.refresh_hz = float(refresh_hz)
         self.connect_timeout = float(connect_timeout)
-        self.plot_interval = float(plot_interval)
+        self.readout_interval = float(readout_interval)
         self.plot_window = float(plot_window)
+        self.n_tendons = len(self.geometry.tendon_angles)
 
         self.rig = None
         self.streaming = False
         self.target: np.ndarray | None = None
         self.estimate = None
-        self.duties = np.zeros(3)
+        self.duties = np.zeros(self.n_tendons)
         self.message = ""
         self.n_steps = 0
         self._plant = None
-        self._plot_lock = threading.Lock()
+        self._ui = _KernelLoop()
         self._live = StreamingReconstructor(estimator)
         self._limiter = RateLimiter(command_interval)
         self._lock = threading.RLock()
@@ -242,7 +257,7 @@ class LabPanel:
         self._syncing = False
         self._sent: dict[int, float] = {}  # id(slider) → value the panel last set on it
         self._history: deque = deque(maxlen=20_000)
-        self._last_plot = -np.inf
+        self._last_readout = -np.inf
 
         self._own_viewer = viewer is None
         if viewer is None:
@@ -250,10 +265,17 @@ class LabPanel:
 
             viewer = ManipulatorViewer(self.geometry)
         self.viewer = viewer or None
+        # the live plot goes through the 3D view's server, or a server of its own
+        self._own_plot_server = self.viewer is None
+        if self.viewer is None:
+            from origami_lab.viewer import ViewerServer
+
+            self._plot_server = ViewerServer(scene=False)
+        else:
+            self._plot_server = self.viewer.server
+        self._plot_server.set_plot(self._plot_layout())
 
         self._build_widgets(url, record_path)
-        self._plot = _LivePlot(self.geometry)
-        self.redraw_plot()
         if rig is not None:
             self._adopt(rig)
         else:
@@ -288,14 +310,19 @@ class LabPanel:
         slider = {
             "continuous_update": True,
             "readout_format": ".1f",
-            "layout": w.Layout(width="420px"),
-            "style": {"description_width": "90px"},
+            "layout": w.Layout(width="440px"),
+            "style": {"description_width": "110px"},
         }
         self.tendon_sliders = [
             w.FloatSlider(
-                value=hi_mm, min=lo_mm, max=hi_mm, step=0.1, description=f"l{i + 1} [mm]", **slider
+                value=hi_mm,
+                min=lo_mm,
+                max=hi_mm,
+                step=0.1,
+                description=f"tendon {i + 1} [mm]",
+                **slider,
             )
-            for i in range(3)
+            for i in range(self.n_tendons)
         ]
         self.config_sliders = {
             "theta": w.FloatSlider(
@@ -313,8 +340,15 @@ class LabPanel:
         self._show_usb(url)
         self.status = w.HTML()
         self.readouts = w.HTML()
-        self.plot = w.Image(format="png", layout=w.Layout(width="800px"))
-        view = "" if self.viewer is None else self.viewer.show(height=420)._repr_html_()
+        from origami_lab.viewer.live import frame_html
+
+        server = self._plot_server
+        base_url = None if self.viewer is None else self.viewer.base_url
+        self.plot = w.HTML(
+            frame_html(server.port, "plot/", height=270, base_url=base_url, what="the live plot"),
+            layout=w.Layout(width="100%"),
+        )
+        view = "" if self.viewer is None else self.viewer.frame_html(height=420)
         self.view = w.HTML(view, layout=w.Layout(width="100%"))
 
         self.ports_button.on_click(lambda _: self.refresh_ports())
@@ -351,7 +385,7 @@ class LabPanel:
                 self.usb_box,
                 self.status,
                 w.HBox([tabs, self.readouts]),
-                w.HBox([self.plot]),
+                self.plot,
                 self.view,
             ]
         )
@@ -378,19 +412,28 @@ class LabPanel:
         return options
 
     def _update_buttons(self) -> None:
-        connected = self.rig is not None
-        self.connect_button.disabled = False
-        self.disconnect_button.disabled = not connected
-        self.start_button.disabled = not connected or self.streaming
-        self.stop_button.disabled = not self.streaming
-        self.stop_motors_button.disabled = not connected
-        self.record_button.disabled = not connected
+        connected, streaming = self.rig is not None, self.streaming
+        disabled = {
+            self.connect_button: False,
+            self.disconnect_button: not connected,
+            self.start_button: not connected or streaming,
+            self.stop_button: not streaming,
+            self.stop_motors_button: not connected,
+            self.record_button: not connected,
+        }
+
+        def apply() -> None:
+            for button, value in disabled.items():
+                button.disabled = value
+
+        self._ui.set("buttons", apply)
 
     def _say(self, text: str, level: str = "info") -> None:
         self.message = text
         colour = _COLOURS.get(level, _COLOURS["info"])
         if hasattr(self, "status"):
-            self.status.value = f'<span style="color:{colour}">{html.escape(text)}</span>'
+            value = f'<span style="color:{colour}">{html.escape(text)}</span>'
+            self._ui.set("status", lambda: setattr(self.status, "value", value))
 
     def _repr_mimebundle_(self, **kwargs):
         return self.widget._repr_mimebundle_(**kwargs)
@@ -445,10 +488,10 @@ class LabPanel:
             self.rig = rig
             self.streaming = False
             self.target = None
-            self.duties = np.zeros(3)
+            self.duties = np.zeros(self.n_tendons)
             self._plant = getattr(rig.serial, "plant", None)
             self._limiter.reset()
-            self._history.clear()
+            self._clear_history()
         h = rig.hello
         text = (
             f"Connected to {rig.port}: {h['firmware']} "
@@ -470,7 +513,7 @@ class LabPanel:
         with self._lock:
             rig, self.rig = self.rig, None
             self.streaming = False
-            self.duties = np.zeros(3)
+            self.duties = np.zeros(self.n_tendons)
             if rig is not None:
                 try:
                     rig.stop()
@@ -507,7 +550,7 @@ class LabPanel:
                 self._say("Connect a rig first.", "warn")
                 return
             self._live.reset()
-            self._history.clear()
+            self._clear_history()
             try:
                 self.rig.read()  # drop what is left of an earlier stream
                 self.rig.start_stream(int(self.rate_hz))
@@ -536,14 +579,14 @@ class LabPanel:
                     return
                 self._say("Stream stopped; motors off.")
             self.streaming = False
-            self.duties = np.zeros(3)
+            self.duties = np.zeros(self.n_tendons)
         self._update_buttons()
 
     def stop_motors(self) -> None:
         """Forget the target and stop every motor now."""
         with self._lock:
             self.target = None
-            self.duties = np.zeros(3)
+            self.duties = np.zeros(self.n_tendons)
             if self.rig is not None:
                 try:
                     self.rig.stop()
@@ -601,13 +644,13 @@ class LabPanel:
     # ------------------------------------------------------------------ sliders
 
     def set_target(self, lengths) -> None:
-        """Target tendon lengths [m] (3,), each within [rest − stroke, rest]."""
+        """Target tendon lengths [m] (n_tendons,), each within [rest − stroke, rest]."""
         lengths = np.asarray(lengths, dtype=float)
         g = self.geometry
         bad = (lengths < g.min_tendon_length - 1e-9) | (lengths > g.rest_length + 1e-9)
-        if lengths.shape != (3,) or bad.any():
+        if lengths.shape != (self.n_tendons,) or bad.any():
             raise ValueError(
-                f"target needs 3 tendon lengths in [{g.min_tendon_length:.5f}, "
+                f"target needs {self.n_tendons} tendon lengths in [{g.min_tendon_length:.5f}, "
                 f"{g.rest_length:.5f}] m, got {lengths!r}"
             )
         with self._lock:
@@ -687,7 +730,7 @@ class LabPanel:
     # ---------------------------------------------------------------- the loop
 
     def step(self):
-        """One tick: read → reconstruct → control → viewer → readouts (and plot, when due).
+        """One tick: read → reconstruct → control → viewer → plot → readouts (when due).
 
         Returns the block reconstructed (a ``Trajectory``) or None when there was nothing
         to read. Safe to call from any thread; the updater calls it ``refresh_hz`` times a
@@ -709,12 +752,14 @@ class LabPanel:
             truth = self._truth()
             if not self._control(float(block["t"][-1])):
                 return part
-            self._remember(part, truth)
+            row = self._remember(part, truth)
             self._draw(part, truth)
-            self.readouts.value = self._readouts_html(part, block, truth)
-        now = time.monotonic()
-        if now - self._last_plot >= self.plot_interval:
-            self.redraw_plot()
+            self._plot_server.plot_rows(_plot_row(row))
+            now = time.monotonic()
+            if now - self._last_readout >= self.readout_interval:
+                self._last_readout = now
+                text = self._readouts_html(part, block, truth)
+                self._ui.set("readouts", lambda: setattr(self.readouts, "value", text))
         return part
 
     def _control(self, t_board: float) -> bool:
@@ -733,26 +778,43 @@ class LabPanel:
         return True
 
     def _truth(self):
-        """(lengths (3,), Config, tip (3,)) of the mock's plant now, or None (scoring only)."""
+        """(lengths (n,), Config, tip (3,)) of the mock's plant now, or None (scoring only)."""
         if self._plant is None:
             return None
         return self.rig.serial.truth_now()
 
-    def _remember(self, part, truth) -> None:
-        nan3 = np.full(3, np.nan)
-        self._history.append(
-            (
-                part.t[-1],
-                part.lengths[-1],
-                nan3 if self.target is None else self.target,
-                nan3 if truth is None else truth[0],
-                part.tip[-1],
-                nan3 if truth is None else truth[2],
-            )
+    def _remember(self, part, truth) -> tuple:
+        nan_n, nan3 = np.full(self.n_tendons, np.nan), np.full(3, np.nan)
+        row = (
+            part.t[-1],
+            part.lengths[-1],
+            nan_n if self.target is None else self.target,
+            nan_n if truth is None else truth[0],
+            part.tip[-1],
+            nan3 if truth is None else truth[2],
         )
+        self._history.append(row)
         t_min = part.t[-1] - self.plot_window
         while self._history and self._history[0][0] < t_min:
             self._history.popleft()
+        return row
+
+    def _clear_history(self) -> None:
+        self._history.clear()
+        self._plot_server.plot_rows(np.zeros((0, 1 + 3 * self.n_tendons + 4)), clear=True)
+
+    def _plot_layout(self) -> dict:
+        from origami_lab.plots import TENDON_COLOURS
+        from origami_lab.viewer.plot import plot_layout
+
+        g = self.geometry
+        return plot_layout(
+            self.n_tendons,
+            TENDON_COLOURS,
+            ylim_mm=(g.min_tendon_length * 1e3 - 2, g.rest_length * 1e3 + 2),
+            tip_half_width_mm=0.4 * g.rest_length * 1e3,  # the tip stays within ~45 mm
+            window_s=self.plot_window,
+        )
 
     def _draw(self, part, truth) -> None:
         if self.viewer is None:
@@ -762,13 +824,13 @@ class LabPanel:
 
     def _readouts_html(self, part, block, truth) -> str:
         r, l = part.ohms_filtered[-1], part.lengths[-1]
-        tgt = np.full(3, np.nan) if self.target is None else self.target
+        tgt = np.full(self.n_tendons, np.nan) if self.target is None else self.target
         rows = "".join(
             f"<tr><td>{i + 1}</td><td>{r[i]:.3f}</td><td>{l[i] * 1e3:.1f}</td>"
             f"<td>{tgt[i] * 1e3:.1f}</td><td>{self.duties[i]:+.2f}</td>"
             + (f"<td>{truth[0][i] * 1e3:.1f}</td>" if truth is not None else "")
             + "</tr>"
-            for i in range(3)
+            for i in range(self.n_tendons)
         )
         true_head = "<th>true l [mm]</th>" if truth is not None else ""
         L, phi, theta = (float(x[-1]) for x in part.config)
@@ -797,23 +859,24 @@ class LabPanel:
         """The last ``plot_window`` seconds of ticks, one row per tick that read samples.
 
         Keys: ``t`` board time [s] (N,); ``lengths`` the estimate, ``target`` (NaN
-        without one), ``true_lengths`` (NaN off the mock) [m] (N, 3); ``tip`` and
+        without one), ``true_lengths`` (NaN off the mock) [m] (N, n_tendons); ``tip`` and
         ``true_tip`` [m] (N, 3).
         """
         keys = ("t", "lengths", "target", "true_lengths", "tip", "true_tip")
         with self._lock:
             rows = list(self._history)
         if not rows:
-            return {k: np.zeros((0,) if k == "t" else (0, 3)) for k in keys}
+            n = self.n_tendons
+            shapes = {"t": (0,), "tip": (0, 3), "true_tip": (0, 3)}
+            return {k: np.zeros(shapes.get(k, (0, n))) for k in keys}
         return {k: np.array(col) for k, col in zip(keys, zip(*rows, strict=True), strict=True)}
 
     def redraw_plot(self) -> None:
-        """Draw the live plot now from the last ``plot_window`` seconds."""
+        """Send the live plot the whole window again (the browser redraws it)."""
         with self._lock:
-            rows = list(self._history)
-        with self._plot_lock:  # the updater and a user's call must not share the figure
-            self._last_plot = time.monotonic()
-            self.plot.value = self._plot.png(rows)
+            rows = [_plot_row(r) for r in self._history]
+        n_cols = 1 + 3 * self.n_tendons + 4
+        self._plot_server.plot_rows(np.reshape(rows, (-1, n_cols)), clear=True)
 
     # ------------------------------------------------------------- the updater
 
@@ -857,10 +920,13 @@ class LabPanel:
     # ---------------------------------------------------------------- closing
 
     def close(self) -> None:
-        """Disconnect, stop the viewer it started, close the widgets."""
+        """Disconnect, stop the viewer (or plot server) it started, close the widgets."""
         self.disconnect()
         if self._own_viewer and self.viewer is not None:
             self.viewer.close()
+        if self._own_plot_server:
+            self._plot_server.close()
+        self._ui.close()
         _close_tree(self.widget)
 
     def __enter__(self) -> LabPanel:
@@ -899,63 +965,63 @@ def _close_tree(widget) -> None:
     widget.close()
 
 
-class _LivePlot:
-    """Tendon lengths over time and the tip's top view, drawn off-screen to a PNG.
+def _plot_row(row) -> np.ndarray:
+    """A history row as the live plot's row: t [s], lengths, targets, truths, tip x, y,
+    true tip x, y [mm] (see :func:`origami_lab.viewer.plot.plot_layout`)."""
+    t, est, tgt, true, tip, tip_true = row
+    mm = np.concatenate([est, tgt, true, tip[:2], tip_true[:2]]) * 1e3
+    return np.concatenate([[t], mm])
 
-    A plain ``matplotlib.figure.Figure`` with the Agg canvas: no pyplot, no GUI, so the
-    updater thread can draw it.
+
+class _KernelLoop:
+    """Runs widget changes on the thread that built the panel: the kernel's event loop.
+
+    Built in a cell, it keeps the loop that runs the cell (``asyncio.get_running_loop``)
+    and a copy of the cell's context (where ipykernel keeps the message it answers). A
+    change asked for from that thread happens at once; from another thread (the updater)
+    it is handed to the loop with ``call_soon_threadsafe`` and the copied context, latest
+    wins per key, so a kernel busy with a cell gets one change per key when it is free,
+    not a queue. Outside a running loop (a script, the tests) changes happen at once.
     """
 
-    def __init__(self, geometry: ManipulatorGeometry) -> None:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+    def __init__(self) -> None:
+        try:
+            self.loop: asyncio.AbstractEventLoop | None = asyncio.get_running_loop()
+        except RuntimeError:
+            self.loop = None
+        self.thread = threading.current_thread()
+        self.context = contextvars.copy_context()
+        self._pending: dict[str, object] = {}
+        self._lock = threading.Lock()
+        self._scheduled = False
 
-        from origami_lab.plots import TENDON_COLOURS
+    def set(self, key: str, change) -> None:
+        """Make ``change()`` (which sets widget traits) happen on the loop's thread."""
+        if self.loop is None or threading.current_thread() is self.thread:
+            with self._lock:
+                self._pending.pop(key, None)  # this one is newer
+            change()
+            return
+        with self._lock:
+            self._pending[key] = change
+            if self._scheduled:
+                return
+            self._scheduled = True
+        try:
+            self.loop.call_soon_threadsafe(self._flush, context=self.context)
+        except RuntimeError:  # the loop is closed: the kernel is going away
+            with self._lock:
+                self._pending.clear()
+                self._scheduled = False
 
-        self.fig = Figure(figsize=(10, 3.0), dpi=80, layout="constrained")
-        FigureCanvasAgg(self.fig)
-        self.ax_l, self.ax_tip = self.fig.subplots(1, 2, width_ratios=[2.6, 1])
-        self.est, self.tgt, self.true = [], [], []
-        for i, c in enumerate(TENDON_COLOURS):
-            self.est += self.ax_l.plot([], [], color=c, lw=1.5, label=f"l{i + 1} estimate")
-            self.tgt += self.ax_l.plot([], [], color=c, lw=1, ls="--")
-            self.true += self.ax_l.plot([], [], color=c, lw=1, ls=":")
-        lo, hi = geometry.min_tendon_length * 1e3, geometry.rest_length * 1e3
-        self.ax_l.set(
-            xlabel="time [s]",
-            ylabel="tendon length [mm]",
-            ylim=(lo - 2, hi + 2),
-            title="estimate (—), target (--), truth (··)",
-        )
-        self.ax_l.title.set_fontsize(9)
-        (self.tip,) = self.ax_tip.plot([], [], "k", lw=1.2, label="estimate")
-        (self.tip_true,) = self.ax_tip.plot([], [], color="tab:orange", lw=1, ls=":", label="truth")
-        (self.tip_now,) = self.ax_tip.plot([], [], "ko", ms=4)
-        r = 0.4 * geometry.rest_length * 1e3  # the tip stays within ~45 mm of the axis
-        self.ax_tip.set(
-            xlabel="x [mm]",
-            ylabel="y [mm]",
-            xlim=(-r, r),
-            ylim=(-r, r),
-            aspect="equal",
-            title="tip, top view",
-        )
-        self.ax_tip.title.set_fontsize(9)
-        self.ax_tip.legend(fontsize=7, loc="upper right")
+    def _flush(self) -> None:
+        with self._lock:
+            changes, self._pending = list(self._pending.values()), {}
+            self._scheduled = False
+        for change in changes:
+            change()
 
-    def png(self, rows) -> bytes:
-        if rows:
-            t, est, tgt, true, tip, tip_true = (np.array(x) for x in zip(*rows, strict=True))
-            for i in range(3):
-                self.est[i].set_data(t, est[:, i] * 1e3)
-                self.tgt[i].set_data(t, tgt[:, i] * 1e3)
-                self.true[i].set_data(t, true[:, i] * 1e3)
-            self.ax_l.set_xlim(t[0], max(t[-1], t[0] + 1.0))
-            self.tip.set_data(tip[:, 0] * 1e3, tip[:, 1] * 1e3)
-            self.tip_true.set_data(tip_true[:, 0] * 1e3, tip_true[:, 1] * 1e3)
-            self.tip_now.set_data([tip[-1, 0] * 1e3], [tip[-1, 1] * 1e3])
-        buf = io.BytesIO()
-        self.fig.canvas.print_png(buf)
-        # Lay out once: the constrained layout costs more than drawing the lines.
-        self.fig.set_layout_engine("none")
-        return buf.getvalue()
+    def close(self) -> None:
+        """Drop changes not yet made (the widgets are closing)."""
+        with self._lock:
+            self._pending.clear()

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import base64
+import html
 import json
 import re
 
@@ -31,6 +32,7 @@ from origami_lab.viewer import (
     export_html,
 )
 from origami_lab.viewer.export import recorded_frames
+from origami_lab.viewer.live import frame_html
 from origami_lab.viewer.page import FRAME_MAGIC, pack_frame, unpack_frame
 from origami_lab.viewer.scene import (
     annulus_mesh,
@@ -413,12 +415,27 @@ def test_websocket_accepts_its_page_directly_and_through_a_proxy(viewer, host, o
     assert handshake(viewer, headers) == "open"
 
 
+def frame_params(html_text):
+    """The parameters a frame_html's first page holds (port, path, known URL, what)."""
+    doc = html.unescape(re.search(r'srcdoc="([^"]*)"', html_text).group(1))
+    return json.loads(re.search(r"const P = (\{.*?\});", doc).group(1).replace("<\\/", "</"))
+
+
 def test_viewer_shows_inline_iframe_at_the_proxy_url(viewer, monkeypatch):
     monkeypatch.setenv("JUPYTERHUB_SERVICE_PREFIX", "/user/ada/")
-    html = viewer._repr_html_()
-    assert re.search(rf'src="/user/ada/proxy/{viewer.port}/"', html)
+    assert frame_params(viewer._repr_html_())["known"] == f"/user/ada/proxy/{viewer.port}/"
     viewer.base_url = "/proxy/{port}/"
-    assert f'src="/proxy/{viewer.port}/"' in viewer.show(300)._repr_html_()
+    assert frame_params(viewer.show(300).data)["known"] == f"/proxy/{viewer.port}/"
+
+
+def test_without_a_hub_the_frame_leaves_the_way_to_the_browser(viewer, monkeypatch):
+    monkeypatch.delenv("JUPYTERHUB_SERVICE_PREFIX", raising=False)
+    params = frame_params(viewer._repr_html_())
+    assert params == {"port": viewer.port, "path": "", "known": None, "what": "the 3D view"}
+    text = frame_html(8123, "?key=a</script>b", allow="serial", height=90, what="the board")
+    assert 'allow="serial"' in text and 'height="90"' in text
+    assert frame_params(text)["path"] == "?key=a</script>b"  # cannot end the page's script
+    assert "</script>b" not in html.unescape(text)
 
 
 def test_update_tendons_matches_eq3(viewer):

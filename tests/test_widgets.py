@@ -6,12 +6,16 @@ Every test runs the panel's loop itself with :meth:`LabPanel.step` on ``mock://?
 
 from __future__ import annotations
 
+import asyncio
+import contextvars
 import dataclasses
+import json
 import threading
 import time
 
 import numpy as np
 import pytest
+import tornado.websocket
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -20,6 +24,7 @@ from origami_lab.calibration import TendonMaps
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.rig.recording import read_recording
 from origami_lab.viewer import ManipulatorViewer
+from origami_lab.viewer.plot import unpack_rows
 from origami_lab.widgets import LabPanel, RateLimiter, mock_calibration, reach_interval
 
 G = ManipulatorGeometry()
@@ -46,6 +51,7 @@ def make_panel(maps, viewer):
     def make(seed=1, url=None, stream=True, **kw):
         kw.setdefault("viewer", viewer)
         kw.setdefault("maps", maps)
+        kw.setdefault("readout_interval", 0.0)  # every step, however fast the mock runs
         p = LabPanel(url=url or FAST.format(seed=seed), **kw)
         panels.append(p)
         if stream:
@@ -328,7 +334,147 @@ def test_readouts_show_the_estimate(make_panel):
         assert f"<td>{r:.3f}</td>" in text
     theta = np.degrees(panel.estimate.config.theta[-1])
     assert f"θ = {theta:.1f}°" in text
-    assert panel.plot.value[:4] == b"\x89PNG"
+
+
+def test_readouts_are_refreshed_at_most_once_per_interval(make_panel):
+    panel = make_panel(seed=11, readout_interval=3600.0)
+    run(panel, 0.5)
+    first = panel.readouts.value
+    assert "board time" in first  # the first tick shows them
+    run(panel, 0.5)
+    assert panel.readouts.value == first  # then not again within the interval
+
+
+# -------------------------------------------------------------------- the live plot
+
+
+async def _plot_messages(url, until, timeout=10.0):
+    """The plot's layout and its rows, read until ``until(rows)`` holds."""
+    ws = await tornado.websocket.websocket_connect(url)
+    layout, rows = None, np.zeros((0, 0), dtype="<f4")
+    try:
+        while layout is None or not until(rows):
+            msg = await asyncio.wait_for(ws.read_message(), timeout)
+            assert msg is not None, "the server closed the plot's websocket"
+            if isinstance(msg, str):
+                layout = json.loads(msg)
+                continue
+            new, reset = unpack_rows(msg)
+            rows = new if reset or rows.size == 0 else np.vstack([rows, new])
+    finally:
+        ws.close()
+        while await asyncio.wait_for(ws.read_message(), timeout) is not None:
+            pass
+    return layout, rows
+
+
+def plot_socket(panel):
+    server = panel._plot_server
+    return server.socket_url.replace("/ws?", "/plot/ws?")
+
+
+def test_the_live_plot_is_rows_of_numbers_the_browser_draws(make_panel):
+    panel = make_panel(seed=12)
+    panel.tendon_sliders[1].value = 135.0
+    run(panel, 2.0)
+    h = panel.history()
+    layout, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) >= len(h["t"])))
+    n = panel.n_tendons
+    assert layout["columns"][0] == "t" and len(layout["columns"]) == 1 + 3 * n + 4
+    series = layout["lengths"]["series"]
+    assert [s["name"] for s in series] == [f"tendon {i + 1}" for i in range(n)]
+    assert [s["colour"] for s in series] == ["#d62728", "#2ca02c", "#1f77b4"]  # tab: colours
+    # a new page gets the whole window: one row per tick, in mm
+    np.testing.assert_allclose(rows[:, 0], h["t"], rtol=1e-6)
+    for i, s in enumerate(series):
+        np.testing.assert_allclose(rows[:, s["estimate"]], h["lengths"][:, i] * 1e3, rtol=1e-6)
+        np.testing.assert_allclose(rows[:, s["truth"]], h["true_lengths"][:, i] * 1e3, rtol=1e-6)
+        np.testing.assert_allclose(rows[:, s["target"]], h["target"][:, i] * 1e3, rtol=1e-6)
+    x, y = layout["tip"]["estimate"]
+    np.testing.assert_allclose(rows[:, [x, y]], h["tip"][:, :2] * 1e3, rtol=1e-5, atol=1e-4)
+
+
+def test_the_live_plot_keeps_a_fixed_window(make_panel):
+    panel = make_panel(seed=13, plot_window=1.0)
+    run(panel, 3.0)
+    _, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) > 0))
+    assert rows[-1, 0] - rows[0, 0] <= 1.0 + 1e-6
+    assert len(rows) == len(panel.history()["t"])
+
+
+def test_a_panel_without_3d_view_still_streams_its_plot(maps):
+    panel = LabPanel(url=FAST.format(seed=14), viewer=False, maps=maps, readout_interval=0)
+    try:
+        assert panel.connect(), panel.message
+        panel.start_streaming(background=False)
+        run(panel, 1.0)
+        assert not panel._plot_server.scene  # a plot server only: no meshcat page
+        _, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) > 0))
+        assert len(rows) == len(panel.history()["t"]) > 0
+    finally:
+        panel.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        panel._plot_server.plot_rows(np.zeros((1, 14)))
+
+
+# --------------------------------------------------------------- widgets and threads
+
+# What ipykernel keeps per message (ipykernel 7.0.x reads it with ContextVar.get() when a
+# widget sends its state, and raises LookupError in a thread that does not have it).
+_SHELL_PARENT = contextvars.ContextVar("shell_parent")
+
+
+def _widgets(widget):
+    yield widget
+    for child in getattr(widget, "children", ()):
+        yield from _widgets(child)
+
+
+def test_the_updater_changes_widgets_only_on_the_kernel_loop(maps):
+    """As in a kernel: the panel is built inside a running event loop that holds the
+    cell's context; every widget change must happen on that loop's thread, in a context
+    where ipykernel 7.0.x's ``shell_parent`` lookup succeeds (ipython/ipykernel#1450)."""
+    changes, failures = [], []
+
+    def spy(change):
+        try:
+            _SHELL_PARENT.get()  # what ipykernel 7.0.x does to send the widget's message
+        except LookupError as e:
+            failures.append((threading.current_thread().name, change["name"], e))
+        changes.append((threading.current_thread(), change["owner"], change["name"]))
+
+    async def cell():
+        _SHELL_PARENT.set({"msg_id": "cell-1"})
+        url = "mock://?seed=15&speed=4&disconnect_after=16"  # lost after 4 s of wall time
+        panel = LabPanel(url=url, viewer=False, maps=maps)
+        for w in _widgets(panel.widget):
+            w.observe(spy, names=["value", "disabled"])
+        try:
+            assert panel.connect(), panel.message
+            panel.start_streaming()  # the updater thread
+            panel.tendon_sliders[1].value = 140.0
+            for _ in range(30):  # the kernel is free: it runs the updater's changes
+                await asyncio.sleep(0.05)
+            n_free = panel.n_steps
+            time.sleep(1.0)  # a cell that blocks the kernel: the rig keeps streaming
+            n_blocked = panel.n_steps - n_free
+            await asyncio.sleep(0.3)
+            readouts = panel.readouts.value
+            for _ in range(100):  # lost mid-stream: the updater says so
+                await asyncio.sleep(0.05)
+                if "Lost the rig" in panel.status.value:
+                    break
+            return panel, n_blocked, readouts
+        finally:
+            panel.close()
+
+    panel, n_blocked, readouts = asyncio.run(cell())
+    assert not failures, failures[:3]
+    assert "board time" in readouts  # the updater's readouts arrived
+    assert "Lost the rig" in panel.status.value and panel.start_button.disabled
+    main = threading.main_thread()
+    assert {t.name for t, _, _ in changes} == {main.name}
+    assert n_blocked > 5, "the updater stopped while a cell blocked the kernel"
 
 
 # ------------------------------------------------------------------ connect, record

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import html
+import json
 import os
 import time
 from collections.abc import Mapping
@@ -43,6 +45,140 @@ def display_url(port: int, base_url: str | None = None, environ: Mapping | None 
         base_url = prefix.rstrip("/") + "/proxy/{port}/"
     url = base_url.replace("{port}", str(port))
     return url if url.endswith("/") else url + "/"
+
+
+def frame_html(
+    port: int,
+    path: str = "",
+    *,
+    height: int = 420,
+    base_url: str | None = None,
+    what: str = "the 3D view",
+    allow: str | None = None,
+    environ: Mapping | None = None,
+) -> str:
+    """An ``<iframe>`` for a loopback server on ``port`` that finds its way from the browser.
+
+    The kernel cannot know how the notebook's browser reaches its machine; the page can.
+    The frame starts as a small page of its own (``srcdoc``) whose script tries, in order:
+    the URL the kernel knows (``base_url``, or a hub's ``JUPYTERHUB_SERVICE_PREFIX``, see
+    :func:`display_url`); the Jupyter server's own jupyter-server-proxy,
+    ``<baseUrl>proxy/<port>/``, with the ``baseUrl`` read from the notebook page's
+    configuration (``jupyter-config-data``, JupyterLab and Notebook 7); and
+    ``http://127.0.0.1:<port>/`` (a browser on the kernel's machine). It points the frame
+    at the first that answers. When none does, the frame says so in words, with what to
+    do. Scripts in a ``srcdoc`` frame run inside an ipywidgets ``HTML`` as well as in an
+    HTML output.
+
+    Parameters
+    ----------
+    port : int
+        The server's loopback port.
+    path : str
+        What follows the server's root: ``"plot/"``, ``"?key=…"``.
+    height : int
+        Height of the frame [px].
+    base_url, environ
+        As in :func:`display_url` (only used when they give a URL).
+    what : str
+        What the frame shows, for its messages ("the 3D view").
+    allow : str, optional
+        The frame's ``allow`` attribute (``"serial"`` for Web Serial).
+
+    Returns
+    -------
+    str
+        The ``<iframe>`` element.
+    """
+    env = os.environ if environ is None else environ
+    known = None
+    if base_url is not None or env.get("JUPYTERHUB_SERVICE_PREFIX"):
+        known = display_url(port, base_url, env)
+    params = {"port": int(port), "path": path, "known": known, "what": what}
+    doc = _FRAME_DOC.replace("__PARAMS__", json.dumps(params).replace("</", "<\\/"), 1)
+    allow_attr = "" if allow is None else f' allow="{html.escape(allow, quote=True)}"'
+    return (
+        f'<iframe srcdoc="{html.escape(doc, quote=True)}" width="100%" height="{int(height)}"'
+        f'{allow_attr} style="border:0" title="{html.escape(what, quote=True)}"></iframe>'
+    )
+
+
+def frame_widget(port: int, path: str = "", **kwargs):
+    """:func:`frame_html` in an ipywidgets ``HTML`` (full width), for a panel."""
+    import ipywidgets
+
+    return ipywidgets.HTML(frame_html(port, path, **kwargs), layout=ipywidgets.Layout(width="100%"))
+
+
+# The frame's first page: find a URL of the server that this browser reaches, then load it
+# in the frame itself (src replaces srcdoc, so allow="…" applies to the server's page).
+_FRAME_DOC = """<!DOCTYPE html><html><head><meta charset="utf-8"><style>
+body { margin: 0; padding: 10px 12px; font: 13px system-ui, sans-serif; color: #1f2328; }
+#why { color: #57606a; } code { background: #f6f8fa; padding: 0 3px; }
+</style></head><body><div id="msg">Looking for the page…</div><div id="why"></div>
+<script>
+"use strict";
+const P = __PARAMS__;
+function candidates() {
+  const out = [];
+  if (P.known) out.push(new URL(P.known, parent.location.href).href);
+  let base = null;
+  try {
+    const cfg = parent.document.getElementById("jupyter-config-data");
+    if (cfg) base = JSON.parse(cfg.textContent).baseUrl;
+  } catch (e) { /* not in a Jupyter page, or another origin */ }
+  if (base) {
+    const root = new URL(base.endsWith("/") ? base : base + "/", parent.location.href);
+    out.push(new URL(`proxy/${P.port}/`, root).href);
+  }
+  out.push(`http://127.0.0.1:${P.port}/`);
+  return [...new Set(out)];
+}
+async function answers(url) {
+  const abort = new AbortController();
+  const timer = setTimeout(() => abort.abort(), 5000);
+  try {
+    const same = new URL(url).origin === parent.location.origin;
+    const r = await fetch(url, same ? {signal: abort.signal, credentials: "same-origin"}
+                                    : {signal: abort.signal, mode: "no-cors"});
+    return same ? r.ok : true;  // another origin answers opaquely: it answered
+  } catch (e) {
+    return false;
+  } finally {
+    clearTimeout(timer);
+  }
+}
+async function find() {
+  document.getElementById("msg").textContent = `Looking for ${P.what}…`;
+  document.getElementById("why").textContent = "";
+  const tried = candidates();
+  for (const c of tried) {
+    const url = c + P.path;
+    if (await answers(url)) {
+      window.origamiFrameUrl = url;
+      const frame = window.frameElement;
+      if (frame) { frame.removeAttribute("srcdoc"); frame.src = url; }
+      else location.replace(url);
+      return;
+    }
+  }
+  const proxy = tried.find(u => u.includes("/proxy/"));
+  document.getElementById("msg").textContent =
+    `${P.what[0].toUpperCase() + P.what.slice(1)} cannot load: this browser reaches none of ` +
+    tried.join(", ") + ".";
+  document.getElementById("why").innerHTML =
+    (proxy ? "The Jupyter server has no <code>jupyter-server-proxy</code>: install it where " +
+             "the server runs (<code>pip install jupyter-server-proxy</code>) and restart " +
+             "the server. "
+           : "Open the notebook in JupyterLab or Notebook 7 with " +
+             "<code>jupyter-server-proxy</code> installed. ") +
+    "Or open the notebook in a browser on the kernel's machine, where " +
+    `<code>http://127.0.0.1:${P.port}/</code> works. The kernel still runs; the rest of ` +
+    "the panel works without this. <button id=retry>Try again</button>";
+  document.getElementById("retry").onclick = find;
+}
+find();
+</script></body></html>"""
 
 
 class ManipulatorViewer:
@@ -114,6 +250,11 @@ class ManipulatorViewer:
         return self._server.port
 
     @property
+    def server(self) -> ViewerServer:
+        """The page's server (a :class:`LabPanel` also streams its live plot through it)."""
+        return self._server
+
+    @property
     def url(self) -> str:
         """``http://127.0.0.1:<port>/``: the page, for a browser on this machine."""
         return self._server.url
@@ -124,13 +265,22 @@ class ManipulatorViewer:
         return display_url(self.port, self.base_url)
 
     def show(self, height: int = 420):
-        """An IFrame of the viewer for a notebook cell (``display(v.show())``)."""
-        from IPython.display import IFrame
+        """The viewer inline, for a notebook cell (``display(v.show())``).
 
-        return IFrame(self.display_url, width="100%", height=int(height))
+        An HTML output holding :func:`frame_html`: the frame finds the viewer through a
+        hub's or the Jupyter server's proxy, or on loopback, and says what to do when the
+        browser reaches none.
+        """
+        from IPython.display import HTML
+
+        return HTML(f"<div>{self.frame_html(height)}</div>")  # IPython warns on a bare <iframe
+
+    def frame_html(self, height: int = 420) -> str:
+        """The ``<iframe>`` of :meth:`show` (see :func:`frame_html`)."""
+        return frame_html(self.port, height=height, base_url=self.base_url, what="the 3D view")
 
     def _repr_html_(self) -> str:
-        return self.show()._repr_html_()
+        return self.frame_html()
 
     # -- drawing -------------------------------------------------------------------
 

@@ -22,13 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from origami_lab.loopback import KEY_PARAMETER
-from origami_lab.viewer._meshcat import meshcat
 
 FRAME_MAGIC = b"OLF1"
 
 
 def meshcat_js_path() -> Path:
     """The viewer bundle shipped inside the installed meshcat package."""
+    from origami_lab.viewer._meshcat import meshcat
+
     path = Path(meshcat.viewer_assets_path()) / "dist" / "main.min.js"
     if not path.is_file():
         raise FileNotFoundError(f"meshcat's viewer bundle is missing: {path}")
@@ -66,12 +67,17 @@ def live_boot(key: str) -> str:
     The key is what :mod:`origami_lab.loopback` checks: only a page that this server
     handed out (and a cross-origin page cannot read it) knows it.
     """
+    return with_key(_LIVE_BOOT, key)
+
+
+def with_key(script: str, key: str) -> str:
+    """``script`` with the websocket ``key`` and its query parameter's name filled in."""
     if not key.replace("-", "").replace("_", "").isalnum():
         raise ValueError(f"the websocket key must be URL-safe base64 text, got {key!r}")
-    return _LIVE_BOOT.replace("__KEY__", key, 1).replace("__KEY_PARAMETER__", KEY_PARAMETER, 1)
+    return script.replace("__KEY__", key, 1).replace("__KEY_PARAMETER__", KEY_PARAMETER, 1)
 
 
-_LIVE_BOOT = """
+SOCKET_URL_JS = """
 const ORIGAMI_KEY = "__KEY__";
 // The websocket lives next to this page: keeps any proxy prefix and the query (?token=…),
 // and presents this server's key (the page is the only place it is written).
@@ -82,6 +88,12 @@ function origamiSocketUrl() {
   url.searchParams.set("__KEY_PARAMETER__", ORIGAMI_KEY);
   return url.href;
 }
+"""
+"""The script that holds a live page's key and finds its websocket (``__KEY__`` to fill)."""
+
+_LIVE_BOOT = (
+    SOCKET_URL_JS
+    + """
 function origamiConnect() {
   const ws = new WebSocket(origamiSocketUrl());
   ws.binaryType = "arraybuffer";
@@ -104,6 +116,7 @@ function origamiConnect() {
 }
 origamiConnect();
 """
+)
 
 
 def pack_frame(transforms: np.ndarray) -> bytes:

@@ -1,9 +1,15 @@
 """A small tornado server for the viewer page, on loopback, in a background thread.
 
-It serves three things: the page (``/``), meshcat's JavaScript (``/main.min.js``) and a
-websocket (``/ws``) that sends meshcat's msgpack command frames (as meshcat-python's zmq
-bridge does, but with no zmq process) plus our frames of transforms. Each new browser
-gets the current scene replayed: every stored command, the layout, the latest frame.
+It serves the 3D page (``/``), meshcat's JavaScript (``/main.min.js``) and a websocket
+(``/ws``) that sends meshcat's msgpack command frames (as meshcat-python's zmq bridge
+does, but with no zmq process) plus our frames of transforms. Each new browser gets the
+current scene replayed: every stored command, the layout, the latest frame.
+
+Beside it, the same server serves a live plot drawn by the browser (``/plot/``, its
+websocket ``/plot/ws``): the kernel sends the plot's description once (JSON) and then
+rows of numbers; the server keeps a fixed window of rows and sends each page the rows it
+has not had yet (all of the window to a new page), so the kernel never renders a picture
+(see :mod:`origami_lab.viewer.plot`). ``ViewerServer(scene=False)`` serves the plot alone.
 
 The websocket is read-only — the server never acts on what a page sends — and the
 server listens on 127.0.0.1 only. Loopback is not private from the browser, though: any
@@ -22,7 +28,9 @@ Refusals are HTTP 403 with the reason as text, and log nothing. Python clients o
 use :attr:`ViewerServer.socket_url`, which holds the key. The exported HTML (``file://``)
 opens no websocket and needs none of this. Frames are "latest wins": a browser that is still
 receiving one gets the newest when it is done, so a slow client (or a proxy) never
-builds a queue, while scene commands are always delivered, in order.
+builds a queue, while scene commands are always delivered, in order. Plot rows are the
+same: a page that is still receiving gets, when it is done, every row it lacks in one
+message.
 
 Threads: the public methods may be called from any thread; every piece of state they
 touch lives on the server's own event loop and is changed only there.
@@ -32,8 +40,10 @@ from __future__ import annotations
 
 import asyncio
 import threading
+from collections import deque
 from collections.abc import Iterable
 
+import numpy as np
 import tornado.httpserver
 import tornado.ioloop
 import tornado.netutil
@@ -42,6 +52,7 @@ import tornado.websocket
 import umsgpack
 
 from origami_lab.loopback import KEY_PARAMETER, LoopbackGuard, refuse_unless_allowed
+from origami_lab.viewer import plot
 from origami_lab.viewer.page import layout_message, live_boot, meshcat_js, render_page
 
 LOOPBACK = "127.0.0.1"
@@ -56,10 +67,15 @@ def command_key(cmd: dict) -> tuple:
 
 
 class _Client(tornado.websocket.WebSocketHandler):
-    def initialize(self, server: ViewerServer) -> None:
+    """One browser's websocket: the 3D scene's (``stream="scene"``) or the plot's."""
+
+    def initialize(self, server: ViewerServer, stream: str) -> None:
         self.server = server
+        self.stream = stream
         self.writing = False
-        self.next_frame: bytes | None = None
+        self.frame_no = 0  # the scene's frames: the number of the last one sent
+        self.plot_epoch = -1  # the plot's rows: which window, and the last row sent
+        self.plot_seq = 0
 
     def prepare(self) -> None:
         refuse_unless_allowed(self, self.server._guard, need_key=True)
@@ -78,24 +94,25 @@ class _Client(tornado.websocket.WebSocketHandler):
     def on_close(self) -> None:
         self.server._clients.discard(self)
 
-    def send_frame(self, frame: bytes) -> None:
+    def kick(self) -> None:
+        """Send the newest of what this page lacks, unless a message is still going out."""
         if self.writing:
-            self.next_frame = frame
+            return  # _written kicks again
+        data = self.server._next_for(self)
+        if data is None:
             return
         try:
-            future = self.write_message(frame, binary=True)
+            future = self.write_message(data, binary=True)
         except tornado.websocket.WebSocketClosedError:
             return
         self.writing = True
-        future.add_done_callback(self._frame_written)
+        future.add_done_callback(self._written)
 
-    def _frame_written(self, future) -> None:
+    def _written(self, future) -> None:
         self.writing = False
-        if future.exception() is None:
+        if future.exception() is None and self.stream == "scene":
             self.server.frames_sent += 1
-        frame, self.next_frame = self.next_frame, None
-        if frame is not None:
-            self.send_frame(frame)
+        self.kick()
 
     def send_bytes(self, data: bytes | str) -> None:
         try:
@@ -149,15 +166,28 @@ class ViewerServer:
         Frames written to browsers so far (summed over browsers).
     """
 
-    def __init__(self, port: int = 0, title: str = "origami_lab viewer") -> None:
+    def __init__(
+        self, port: int = 0, title: str = "origami_lab viewer", *, scene: bool = True
+    ) -> None:
         if isinstance(port, bool) or int(port) != port or not 0 <= port < 65536:
             raise ValueError(f"port must be an integer in [0, 65535] (0: any free), got {port!r}")
         self.frames_sent = 0
-        self._js = meshcat_js()  # here, so a missing bundle raises in the caller's thread
+        self.scene = bool(scene)
+        # here, so a missing bundle raises in the caller's thread
+        self._js = meshcat_js() if self.scene else b""
         self._commands: dict[tuple, bytes] = {}
         self._layout: str | None = None
         self._frame: bytes | None = None
+        self._frame_no = 0
         self._frame_scheduled = False
+        self._plot_layout: str | None = None
+        self._plot_rows: deque = deque()  # (seq, row float32 (n_cols,)) on the loop only
+        self._plot_window = plot.DEFAULT_WINDOW_S
+        self._plot_columns = 0
+        self._plot_epoch = 0
+        self._plot_seq = 0
+        self._plot_pending: list = []  # rows (None: clear) from any thread, not yet on the loop
+        self._plot_scheduled = False
         self._clients: set[_Client] = set()
         self._lock = threading.Lock()
         self._closed = False
@@ -166,8 +196,11 @@ class ViewerServer:
         self.url = f"http://{LOOPBACK}:{self.port}/"
         self._guard = LoopbackGuard(self.port)
         self.socket_url = f"ws://{LOOPBACK}:{self.port}/ws?{KEY_PARAMETER}={self._guard.secret}"
-        boot = live_boot(self._guard.secret)
-        self._page = render_page(boot, inline_js=False, title=title).encode("utf-8")
+        if self.scene:
+            boot = live_boot(self._guard.secret)
+            self._page = render_page(boot, inline_js=False, title=title).encode("utf-8")
+        self._plot_page = plot.render_plot_page(self._guard.secret).encode("utf-8")
+        self.plot_url = self.url + "plot/"
         self._loop = asyncio.new_event_loop()
         ready = threading.Event()
         self._thread = threading.Thread(
@@ -184,23 +217,25 @@ class ViewerServer:
     def _run(self, sockets, ready: threading.Event) -> None:
         asyncio.set_event_loop(self._loop)
         guard = {"guard": self._guard}
-        app = tornado.web.Application(
-            [
-                (
-                    r"/",
-                    _Page,
-                    {"body": self._page, "content_type": "text/html; charset=utf-8", **guard},
-                ),
+        html = "text/html; charset=utf-8"
+        routes = [
+            (r"/plot/", _Page, {"body": self._plot_page, "content_type": html, **guard}),
+            (r"/plot/ws", _Client, {"server": self, "stream": "plot"}),
+            (r"/favicon\.ico", _NoContent),
+        ]
+        if self.scene:
+            routes += [
+                (r"/", _Page, {"body": self._page, "content_type": html, **guard}),
                 (
                     r"/main\.min\.js",
                     _Page,
                     {"body": self._js, "content_type": "application/javascript", **guard},
                 ),
-                (r"/ws", _Client, {"server": self}),
-                (r"/favicon\.ico", _NoContent),
-            ],
-            log_function=lambda handler: None,  # no access log in the notebook's output
-        )
+                (r"/ws", _Client, {"server": self, "stream": "scene"}),
+            ]
+        app = tornado.web.Application(
+            routes, log_function=lambda handler: None
+        )  # no access log in the notebook's output
         self._http = tornado.httpserver.HTTPServer(app)
         self._http.add_sockets(sockets)
         ready.set()
@@ -212,12 +247,32 @@ class ViewerServer:
 
     def _replay(self, client: _Client) -> None:
         self._clients.add(client)
+        if client.stream == "plot":
+            if self._plot_layout is not None:
+                client.send_bytes(self._plot_layout)
+            client.kick()
+            return
         for data in self._commands.values():
             client.send_bytes(data)
         if self._layout is not None:
             client.send_bytes(self._layout)
-        if self._frame is not None:
-            client.send_frame(self._frame)
+        client.kick()
+
+    def _next_for(self, client: _Client) -> bytes | None:
+        """What ``client`` lacks: the newest frame, or the plot rows it has not had."""
+        if client.stream == "scene":
+            if self._frame is None or client.frame_no == self._frame_no:
+                return None
+            client.frame_no = self._frame_no
+            return self._frame
+        if self._plot_layout is None:
+            return None
+        reset = client.plot_epoch != self._plot_epoch
+        rows = [r for seq, r in self._plot_rows if reset or seq > client.plot_seq]
+        if not rows and not reset:
+            return None
+        client.plot_epoch, client.plot_seq = self._plot_epoch, self._plot_seq
+        return plot.pack_rows(rows, self._plot_columns, reset=reset)
 
     def _store_and_send(self, items: list[tuple[tuple, bytes]]) -> None:
         for key, data in items:
@@ -241,9 +296,40 @@ class ViewerServer:
     def _flush_frame(self) -> None:
         with self._lock:
             self._frame_scheduled = False
-        frame = self._frame
+        self._frame_no += 1
         for client in list(self._clients):
-            client.send_frame(frame)
+            if client.stream == "scene":
+                client.kick()
+
+    def _set_plot_layout(self, text: str, n_columns: int, window: float) -> None:
+        self._plot_layout, self._plot_columns, self._plot_window = text, n_columns, window
+        self._plot_rows.clear()
+        self._plot_epoch += 1
+        for client in list(self._clients):
+            if client.stream == "plot":
+                client.send_bytes(text)
+                client.kick()
+
+    def _flush_plot(self) -> None:
+        with self._lock:
+            rows, self._plot_pending = self._plot_pending, []
+            self._plot_scheduled = False
+        for row in rows:
+            if row is None:  # clear
+                self._plot_rows.clear()
+                self._plot_epoch += 1
+                continue
+            if len(row) != self._plot_columns:
+                continue  # from before a new layout
+            self._plot_seq += 1
+            self._plot_rows.append((self._plot_seq, row))
+        if self._plot_rows:  # a fixed window of time behind the newest row (column 0)
+            t_min = self._plot_rows[-1][1][0] - self._plot_window
+            while self._plot_rows[0][1][0] < t_min or len(self._plot_rows) > plot.MAX_ROWS:
+                self._plot_rows.popleft()
+        for client in list(self._clients):
+            if client.stream == "plot":
+                client.kick()
 
     async def _shutdown(self) -> None:
         self._http.stop()
@@ -275,9 +361,30 @@ class ViewerServer:
             self._frame_scheduled = True
         self._call(self._flush_frame)
 
+    def set_plot(self, layout: dict) -> None:
+        """Describe the live plot (see :func:`~origami_lab.viewer.plot.plot_layout`); clears it."""
+        text = plot.layout_message(layout)
+        self._call(self._set_plot_layout, text, len(layout["columns"]), float(layout["window_s"]))
+
+    def plot_rows(self, rows, *, clear: bool = False) -> None:
+        """Add rows (k, n_columns) to the live plot, first column the time [s].
+
+        Cheap and non-blocking, like :meth:`send_frame`; ``clear`` first empties the
+        window (a new stream, a clock that went back).
+        """
+        rows = np.atleast_2d(np.asarray(rows, dtype="<f4"))
+        with self._lock:
+            if clear:
+                self._plot_pending.append(None)
+            self._plot_pending.extend(rows)
+            if self._plot_scheduled:
+                return
+            self._plot_scheduled = True
+        self._call(self._flush_plot)
+
     @property
     def n_clients(self) -> int:
-        """Browsers connected now."""
+        """Browsers connected now (3D pages and plot pages)."""
         return len(self._clients)
 
     def _call(self, fn, *args) -> None:
