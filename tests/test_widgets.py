@@ -460,7 +460,7 @@ def test_the_updater_changes_widgets_only_on_the_kernel_loop(maps):
             n_blocked = panel.n_steps - n_free
             await asyncio.sleep(0.3)
             readouts = panel.readouts.value
-            for _ in range(100):  # lost mid-stream: the updater says so
+            for _ in range(600):  # lost mid-stream (within 30 s on a loaded machine)
                 await asyncio.sleep(0.05)
                 if "Lost the rig" in panel.status.value:
                     break

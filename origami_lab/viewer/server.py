@@ -56,6 +56,8 @@ from origami_lab.viewer import plot
 from origami_lab.viewer.page import layout_message, live_boot, meshcat_js, render_page
 
 LOOPBACK = "127.0.0.1"
+_COALESCE_S = 0.004
+"""How long the loop waits for more before it sends what it was woken for [s]."""
 
 
 def command_key(cmd: dict) -> tuple:
@@ -179,7 +181,8 @@ class ViewerServer:
         self._layout: str | None = None
         self._frame: bytes | None = None
         self._frame_no = 0
-        self._frame_scheduled = False
+        self._frame_dirty = False
+        self._woken = False  # a flush of frames and plot rows is due on the loop
         self._plot_layout: str | None = None
         self._plot_rows: deque = deque()  # (seq, row float32 (n_cols,)) on the loop only
         self._plot_window = plot.DEFAULT_WINDOW_S
@@ -187,7 +190,6 @@ class ViewerServer:
         self._plot_epoch = 0
         self._plot_seq = 0
         self._plot_pending: list = []  # rows (None: clear) from any thread, not yet on the loop
-        self._plot_scheduled = False
         self._clients: set[_Client] = set()
         self._lock = threading.Lock()
         self._closed = False
@@ -293,13 +295,18 @@ class ViewerServer:
         for client in list(self._clients):
             client.send_bytes(text)
 
-    def _flush_frame(self) -> None:
+    def _flush(self) -> None:
         with self._lock:
-            self._frame_scheduled = False
-        self._frame_no += 1
-        for client in list(self._clients):
-            if client.stream == "scene":
-                client.kick()
+            self._woken = False
+            frame_dirty, self._frame_dirty = self._frame_dirty, False
+            rows, self._plot_pending = self._plot_pending, []
+        if frame_dirty:
+            self._frame_no += 1
+            for client in list(self._clients):
+                if client.stream == "scene":
+                    client.kick()
+        if rows:
+            self._add_plot_rows(rows)
 
     def _set_plot_layout(self, text: str, n_columns: int, window: float) -> None:
         self._plot_layout, self._plot_columns, self._plot_window = text, n_columns, window
@@ -310,10 +317,7 @@ class ViewerServer:
                 client.send_bytes(text)
                 client.kick()
 
-    def _flush_plot(self) -> None:
-        with self._lock:
-            rows, self._plot_pending = self._plot_pending, []
-            self._plot_scheduled = False
+    def _add_plot_rows(self, rows: list) -> None:
         for row in rows:
             if row is None:  # clear
                 self._plot_rows.clear()
@@ -354,12 +358,10 @@ class ViewerServer:
 
         Cheap and non-blocking: only the newest frame not yet sent is kept.
         """
-        self._frame = frame
         with self._lock:
-            if self._frame_scheduled:
-                return
-            self._frame_scheduled = True
-        self._call(self._flush_frame)
+            self._frame = frame
+            self._frame_dirty = True
+        self._wake()
 
     def set_plot(self, layout: dict) -> None:
         """Describe the live plot (see :func:`~origami_lab.viewer.plot.plot_layout`); clears it."""
@@ -377,10 +379,18 @@ class ViewerServer:
             if clear:
                 self._plot_pending.append(None)
             self._plot_pending.extend(rows)
-            if self._plot_scheduled:
+        self._wake()
+
+    def _wake(self) -> None:
+        """Have the loop flush frames and rows soon: one wake-up for what comes together
+        (a panel's tick sends a frame and a plot row), each costs a write to its pipe."""
+        if self._closed:
+            raise RuntimeError(f"the viewer server on port {self.port} is closed")
+        with self._lock:
+            if self._woken:
                 return
-            self._plot_scheduled = True
-        self._call(self._flush_plot)
+            self._woken = True
+        self._call(self._loop.call_later, _COALESCE_S, self._flush)
 
     @property
     def n_clients(self) -> int:
