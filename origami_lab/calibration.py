@@ -60,7 +60,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from origami_lab import _json
 
@@ -213,6 +212,8 @@ def fit_linear(length, resistance) -> LinearFit:
     length, resistance = _pair(length, resistance, "length", "resistance", 3)
     if np.ptp(length) == 0:
         raise ValueError(f"lengths are all equal ({length[0]!r} m): the slope is undefined")
+    from scipy import stats  # here: a live kernel need not import scipy.stats
+
     res = stats.linregress(length, resistance)
     fitted = res.slope * length + res.intercept
     return LinearFit(
@@ -282,6 +283,8 @@ def force_independence(r, force=None) -> ForceSummary:
             raise ValueError(f"need at least 3 points, got {r.size}")
         return ForceSummary(float(r.mean()), float(r.std(ddof=1)), int(r.size))
     force, r = _pair(force, r, "force", "r", 3)
+    from scipy import stats
+
     res = stats.linregress(force, r)
     return ForceSummary(
         float(r.mean()),
@@ -986,6 +989,8 @@ class Repeatability:
         """Trend of each cycle's mean resistance [Ω per cycle] (wear, loosening)."""
         if self.n_cycles < 3:
             return float("nan")
+        from scipy import stats
+
         return float(stats.linregress(np.arange(self.n_cycles), self.cycles.mean(axis=1)).slope)
 
     def plot(self, ax=None, *, length_map: LengthMap | None = None, deviation: bool = False):

@@ -13,12 +13,20 @@ sections) in two forms with **the same magnitude response**:
 
 So ``cutoff_hz`` is the design's −3 dB frequency and both filters pass half the amplitude
 there (−6 dB); the magnitude falls as ``2·order`` poles.
+
+The design and both filters are a few lines of Python (the same sections as
+``scipy.signal.butter(..., output="sos")``, the same recursion as ``sosfilt`` and
+``sosfiltfilt``), so a live kernel does not import ``scipy.signal`` (about 40 MB, with
+``scipy.stats``) for them; signals of more than ``_PYTHON_MAX_VALUES`` values go to scipy.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
+
+_PYTHON_MAX_VALUES = 50_000
+"""Signals of up to this many values (samples × channels) are filtered by a loop in Python
+(a live block, a calibration sweep: well under 50 ms); longer ones by scipy."""
 
 
 def design_lowpass(cutoff_hz: float, fs_hz: float, order: int = 2) -> np.ndarray:
@@ -39,7 +47,86 @@ def design_lowpass(cutoff_hz: float, fs_hz: float, order: int = 2) -> np.ndarray
         raise ValueError(f"cutoff_hz must be in (0, fs/2 = {fs_hz / 2:g}) Hz, got {cutoff_hz!r} Hz")
     if isinstance(order, bool) or int(order) != order or order < 1:
         raise ValueError(f"order must be an integer >= 1, got {order!r}")
-    return signal.butter(int(order), cutoff_hz, btype="low", fs=fs_hz, output="sos")
+    return _butter_lowpass_sos(int(order), float(cutoff_hz), float(fs_hz))
+
+
+def _butter_lowpass_sos(order: int, cutoff_hz: float, fs_hz: float) -> np.ndarray:
+    """``scipy.signal.butter(order, cutoff_hz, fs=fs_hz, output="sos")``, in numpy.
+
+    The analog prototype's poles on the left half circle, pre-warped to ``cutoff_hz``, mapped
+    by the bilinear transform; the zeros all at z = −1; conjugate poles paired into
+    sections, poles nearest the unit circle last, the gain on the first section (the order
+    of ``scipy.signal.zpk2sos``).
+    """
+    warped = 2 * fs_hz * np.tan(np.pi * cutoff_hz / fs_hz)
+    k = np.arange(order)
+    p = warped * np.exp(1j * np.pi * (2 * k + order + 1) / (2 * order))
+    gain = np.real(warped**order / np.prod(2 * fs_hz - p))
+    z = (2 * fs_hz + p) / (2 * fs_hz - p)
+    pairs = sorted(z[z.imag > 1e-12], key=lambda q: -abs(abs(q) - 1))  # farthest first
+    sections = [[1.0, 2.0, 1.0, 1.0, -2 * q.real, abs(q) ** 2] for q in pairs]
+    if order % 2:  # the real pole comes first, and the last section keeps one zero (scipy's)
+        sections.insert(0, [1.0, 2.0, 1.0, 1.0, -z[np.abs(z.imag) <= 1e-12][0].real, 0.0])
+        sections[-1][:3] = [1.0, 1.0, 0.0]
+    sos = np.array(sections)
+    sos[0, :3] *= gain
+    return sos
+
+
+def _sosfilt_zi(sos: np.ndarray) -> np.ndarray:
+    """``scipy.signal.sosfilt_zi``: the state (n_sections, 2) settled for a unit step."""
+    zi = np.empty((len(sos), 2))
+    scale = 1.0
+    for i, (b0, b1, b2, _, a1, a2) in enumerate(sos):
+        g = (b0 + b1 + b2) / (1 + a1 + a2)  # the section's DC gain
+        zi[i] = scale * np.array([b1 + b2 - (a1 + a2) * g, b2 - a2 * g])
+        scale *= g
+    return zi
+
+
+def _sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.signal.sosfilt(sos, x, axis=0, zi=zi)`` for x (N, C), zi (n_sections, 2, C).
+
+    Transposed direct form II, section after section, on Python floats: a loop over the
+    samples, for the short blocks of a live stream and the sweeps of a calibration.
+    """
+    if x.size > _PYTHON_MAX_VALUES:
+        from scipy import signal
+
+        return signal.sosfilt(sos, x, axis=0, zi=zi)
+    columns = np.asarray(x, dtype=float).T.tolist()
+    zf = np.array(zi, dtype=float)
+    for c, col in enumerate(columns):
+        for s, (b0, b1, b2, _, a1, a2) in enumerate(sos.tolist()):
+            z0, z1 = float(zf[s, 0, c]), float(zf[s, 1, c])
+            for n, xn in enumerate(col):
+                yn = b0 * xn + z0
+                z0 = b1 * xn - a1 * yn + z1
+                z1 = b2 * xn - a2 * yn
+                col[n] = yn
+            zf[s, 0, c], zf[s, 1, c] = z0, z1
+    y = np.array(columns, dtype=float).T.reshape(x.shape)
+    return y, zf
+
+
+def _sosfiltfilt(sos: np.ndarray, x: np.ndarray, axis: int) -> np.ndarray:
+    """``scipy.signal.sosfiltfilt(sos, x, axis)`` (odd padding of scipy's default length)."""
+    n_taps = 2 * len(sos) + 1 - min((sos[:, 2] == 0).sum(), (sos[:, 5] == 0).sum())
+    edge = 3 * int(n_taps)
+    x0 = np.moveaxis(x, axis, 0)
+    if x0.shape[0] <= edge or x0.size > _PYTHON_MAX_VALUES:
+        from scipy import signal
+
+        return signal.sosfiltfilt(sos, x, axis=axis)
+    x2 = x0.reshape(x0.shape[0], -1)
+    ext = np.concatenate(
+        [2 * x2[0] - x2[edge:0:-1], x2, 2 * x2[-1] - x2[-2 : -(edge + 2) : -1]], axis=0
+    )
+    zi = _sosfilt_zi(sos)[:, :, None]
+    y, _ = _sosfilt(sos, ext, zi * ext[0])
+    y, _ = _sosfilt(sos, y[::-1], zi * y[-1])
+    y = y[::-1][edge:-edge]
+    return np.moveaxis(y.reshape(x0.shape), 0, axis)
 
 
 def zero_phase_lowpass(x, cutoff_hz: float, fs_hz: float, order: int = 2, axis: int = 0):
@@ -61,7 +148,7 @@ def zero_phase_lowpass(x, cutoff_hz: float, fs_hz: float, order: int = 2, axis: 
     """
     x = np.asarray(x, dtype=float)
     sos = design_lowpass(cutoff_hz, fs_hz, order)
-    return signal.sosfiltfilt(sos, x, axis=axis)
+    return _sosfiltfilt(sos, x, axis)
 
 
 class StreamingLowpass:
@@ -93,7 +180,7 @@ class StreamingLowpass:
         self.sos = np.vstack([design, design])
         self.cutoff_hz, self.fs_hz, self.order = float(cutoff_hz), float(fs_hz), int(order)
         self.n_channels = int(n_channels)
-        self._zi_step = signal.sosfilt_zi(self.sos)  # (n_sections, 2): settled for a unit step
+        self._zi_step = _sosfilt_zi(self.sos)  # (n_sections, 2): settled for a unit step
         self._zi: np.ndarray | None = None
 
     def reset(self) -> None:
@@ -125,7 +212,7 @@ class StreamingLowpass:
             return x.copy()
         if self._zi is None:
             self._zi = self._zi_step[:, :, None] * x2[0][None, None, :]
-        y, self._zi = signal.sosfilt(self.sos, x2, axis=0, zi=self._zi)
+        y, self._zi = _sosfilt(self.sos, x2, self._zi)
         return y[0] if single else y
 
     def __repr__(self) -> str:

@@ -50,7 +50,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 from scipy.spatial.transform import Rotation
 
 #: Metres per Motive ``Length Units`` value.
@@ -894,6 +893,8 @@ def align_time(t_a, x_a, t_b, x_b, max_lag: float, *, dt: float | None = None) -
     step = dt or min(np.median(np.diff(t_a)), np.median(np.diff(t_b)))
     grid = np.arange(min(t_a[0], t_b[0]), max(t_a[-1], t_b[-1]) + step / 2, step)
     a, b = _resample(t_a, x_a, grid), _resample(t_b, x_b, grid)
+
+    from scipy import signal  # here: a live kernel need not import scipy.signal
 
     lags = signal.correlation_lags(grid.size, grid.size)
     # Pearson correlation over the valid pairs at each lag: every sum Σ_i f(b[i]) g(a[i − lag])

@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
 
 from origami_lab import filters, kinematics
 from origami_lab.bridge import ReadoutChain
@@ -271,6 +270,8 @@ def noise_bandwidth(estimator: Estimator, *, n: int = 8192) -> float:
     fs = estimator.fs_hz
     if estimator.cutoff_hz is None:
         return fs / 2
+    from scipy import signal  # here: a live kernel need not import scipy.signal
+
     sos = filters.design_lowpass(estimator.cutoff_hz, fs, estimator.order)
     f, h = signal.sosfreqz(sos, worN=n, fs=fs)
     power = np.abs(h) ** 4  # both forms apply the design twice: |H|² in amplitude

@@ -120,3 +120,31 @@ def test_wrong_block_shape_is_refused():
     f = filters.StreamingLowpass(FC, FS, n_channels=3)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         f.process(np.zeros((10, 2)))
+
+
+@pytest.mark.parametrize("order", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("cutoff", [0.3, 2.0, 11.0, 24.0])
+def test_the_numpy_design_and_filter_are_scipys(order, cutoff):
+    """The live filter runs without scipy.signal: the same sections, state and output."""
+    sos = filters.design_lowpass(cutoff, FS, order)
+    np.testing.assert_allclose(
+        sos, signal.butter(order, cutoff, fs=FS, output="sos"), rtol=1e-10, atol=1e-13
+    )
+    stream = filters.StreamingLowpass(cutoff, FS, order, n_channels=2)
+    np.testing.assert_allclose(
+        stream._zi_step, signal.sosfilt_zi(stream.sos), rtol=1e-9, atol=1e-12
+    )
+    x = np.random.default_rng(order).normal(size=(500, 2))
+    zi = stream._zi_step[:, :, None] * x[0][None, None, :]
+    y, zf = filters._sosfilt(stream.sos, x, zi)  # the loop in Python
+    y_ref, zf_ref = signal.sosfilt(stream.sos, x, axis=0, zi=zi)
+    np.testing.assert_allclose(y, y_ref, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(zf, zf_ref, rtol=1e-9, atol=1e-12)
+    for axis in (0, 1):
+        xa = x if axis == 0 else x.T
+        np.testing.assert_allclose(
+            filters._sosfiltfilt(sos, xa, axis),
+            signal.sosfiltfilt(sos, xa, axis=axis),
+            rtol=1e-9,
+            atol=1e-12,
+        )
