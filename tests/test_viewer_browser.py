@@ -24,8 +24,10 @@ from conftest import require, require_tool
 
 from origami_lab import kinematics, loopback
 from origami_lab.geometry import ManipulatorGeometry
-from origami_lab.viewer import ManipulatorViewer, export_html
+from origami_lab.viewer import ManipulatorViewer, ViewerServer, export_html
 from origami_lab.viewer.headless import CHROMIUM_ARGS
+from origami_lab.viewer.live import frame_html
+from origami_lab.widgets import LabPanel
 
 pytestmark = pytest.mark.tool
 
@@ -288,6 +290,121 @@ def test_page_through_jupyter_server_proxy(page, jupyter_server, monkeypatch):
         assert f"token={token}" in ws_url and "origami_key=" in ws_url
         jupyter_host = origin.removeprefix("http://")
         assert (jupyter_host, origin) in seen  # the websocket's handshake, as forwarded
+
+
+# ------------------------------------------------- the frame that finds its own way
+
+
+def insert_frame(page, html_text: str) -> None:
+    """Put a frame into the page as ipywidgets' HTML does (innerHTML: its scripts do not
+    run, the frame's own page does)."""
+    page.evaluate(
+        """html => { const d = document.createElement("div"); d.innerHTML = html;
+                     document.body.appendChild(d); }""",
+        html_text,
+    )
+
+
+def wait_for_frame(page, url: str, timeout: float = 20.0):
+    """The page's frame at ``url`` (a prefix), once it is there."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for frame in page.frames:
+            if frame.url.startswith(url):
+                return frame
+        page.wait_for_timeout(100)
+    texts = [f.evaluate("document.body && document.body.innerText") for f in page.frames[1:]]
+    pytest.fail(f"no frame at {url}; frames: {[f.url for f in page.frames]}, saying {texts}")
+
+
+def test_a_frame_finds_the_viewer_through_the_jupyter_servers_proxy(
+    page, jupyter_server, monkeypatch
+):
+    """No hub prefix in the kernel, only the Jupyter server's port reachable: the frame
+    reads the server's base URL from the notebook page and goes through its proxy."""
+    base, token = jupyter_server
+    monkeypatch.delenv("JUPYTERHUB_SERVICE_PREFIX", raising=False)
+    origin = base[: -len(HUB_PREFIX)]
+    with ManipulatorViewer() as viewer, ViewerServer(scene=False) as host:
+        # A page of the Jupyter server's origin, with JupyterLab's page config (the token
+        # logs the browser in: the server sets its cookie). Jupyter's own API pages forbid
+        # scripts (CSP) and JupyterLab is not installed here: the page is a plot page of
+        # ours, through the same proxy.
+        page.goto(f"{base}proxy/{host.port}/plot/?token={token}")
+        page.evaluate(
+            """base => { const s = document.createElement("script");
+                        s.id = "jupyter-config-data"; s.type = "application/json";
+                        s.textContent = JSON.stringify({baseUrl: base});
+                        document.head.appendChild(s); }""",
+            HUB_PREFIX,
+        )
+        insert_frame(page, viewer.frame_html(300))
+        frame = wait_for_frame(page, f"{origin}{HUB_PREFIX}proxy/{viewer.port}/")
+        frame.wait_for_function("window.origami && origami.frames > 0", timeout=20_000)
+
+
+def test_a_frame_outside_jupyter_loads_the_viewer_on_loopback(page):
+    with ManipulatorViewer() as viewer, ViewerServer(scene=False) as elsewhere:
+        page.goto(elsewhere.plot_url)  # any page, with no Jupyter config
+        insert_frame(page, viewer.frame_html(300))
+        frame = wait_for_frame(page, viewer.url)
+        frame.wait_for_function("window.origami && origami.frames > 0", timeout=20_000)
+
+
+def test_a_frame_that_reaches_nothing_says_what_to_do(page):
+    with ViewerServer(scene=False) as elsewhere:
+        page.goto(elsewhere.plot_url)
+        page.evaluate(  # a Jupyter page whose server has no jupyter-server-proxy
+            """() => { const s = document.createElement("script");
+                       s.id = "jupyter-config-data"; s.type = "application/json";
+                       s.textContent = '{"baseUrl": "/"}'; document.head.appendChild(s); }"""
+        )
+        insert_frame(page, frame_html(free_port(), height=200, what="the 3D view"))
+        frame = page.frames[-1]
+        frame.wait_for_function(
+            "document.getElementById('msg').textContent.includes('cannot load')",
+            timeout=30_000,
+        )
+        text = frame.evaluate("document.body.innerText")
+        assert "The 3D view cannot load" in text
+        assert "pip install jupyter-server-proxy" in text and "Try again" in text
+
+
+# ----------------------------------------------------------------- the live plot
+
+
+def test_the_panels_live_plot_is_drawn_by_the_browser(page, tmp_path):
+    panel = LabPanel(url="mock://?seed=3&speed=max", viewer=False)
+    try:
+        assert panel.connect(), panel.message
+        panel.start_streaming(background=False)
+        panel.set_config(np.radians(20), np.radians(90), -15e-3)
+        for _ in range(40):
+            panel.step()
+        page.goto(panel._plot_server.plot_url)
+        page.wait_for_function("plot.draws > 0 && plot.rows.length >= 40", timeout=20_000)
+        legend = page.inner_text("#legend")
+        for name in ("tendon 1", "tendon 2", "tendon 3", "estimate", "truth", "target"):
+            assert name in legend
+        drawn = page.evaluate(
+            """() => Array.from(document.querySelectorAll("#lengths path")).map(p => ({
+                kind: p.dataset.kind, series: p.dataset.series, colour: p.getAttribute("stroke"),
+                points: (p.getAttribute("d").match(/[ML]/g) || []).length}))"""
+        )
+        assert len(drawn) == 9
+        for line in drawn:  # every line drawn through every row (no NaN: truth and target)
+            assert line["points"] == page.evaluate("plot.rows.length"), line
+        assert {d["colour"] for d in drawn} == {"#d62728", "#2ca02c", "#1f77b4"}
+        before = page.evaluate("plot.messages")
+        for _ in range(10):
+            panel.step()  # each new tick reaches the page as a row, not the whole window
+        page.wait_for_function(f"plot.messages > {before}", timeout=20_000)
+        assert page.evaluate("plot.rows.length") == len(panel.history()["t"])
+        page.screenshot(path=str(tmp_path / "plot.png"))
+        img = pixels(page)
+        assert len(np.unique(img.reshape(-1, 3), axis=0)) > 20  # lines, not a blank page
+    finally:
+        panel.close()
 
 
 def test_exported_html_plays_from_file(page, tmp_path):

@@ -96,6 +96,12 @@ def frame_html(
         known = display_url(port, base_url, env)
     params = {"port": int(port), "path": path, "known": known, "what": what}
     doc = _FRAME_DOC.replace("__PARAMS__", json.dumps(params).replace("</", "<\\/"), 1)
+    direct = (known or f"http://127.0.0.1:{int(port)}/") + path
+    wait = (
+        f"Looking for {what}… If this stays, the notebook's page runs no scripts in frames: "
+        f"open {direct} in a new tab."
+    )
+    doc = doc.replace("__WAIT__", html.escape(wait), 1)
     allow_attr = "" if allow is None else f' allow="{html.escape(allow, quote=True)}"'
     return (
         f'<iframe srcdoc="{html.escape(doc, quote=True)}" width="100%" height="{int(height)}"'
@@ -115,7 +121,7 @@ def frame_widget(port: int, path: str = "", **kwargs):
 _FRAME_DOC = """<!DOCTYPE html><html><head><meta charset="utf-8"><style>
 body { margin: 0; padding: 10px 12px; font: 13px system-ui, sans-serif; color: #1f2328; }
 #why { color: #57606a; } code { background: #f6f8fa; padding: 0 3px; }
-</style></head><body><div id="msg">Looking for the page…</div><div id="why"></div>
+</style></head><body><div id="msg">__WAIT__</div><div id="why"></div>
 <script>
 "use strict";
 const P = __PARAMS__;
@@ -141,7 +147,9 @@ async function answers(url) {
     const same = new URL(url).origin === parent.location.origin;
     const r = await fetch(url, same ? {signal: abort.signal, credentials: "same-origin"}
                                     : {signal: abort.signal, mode: "no-cors"});
-    return same ? r.ok : true;  // another origin answers opaquely: it answered
+    // a redirect is a login page (a hub's, a server's), not the page; another origin
+    // answers opaquely: it answered
+    return same ? r.ok && !r.redirected : true;
   } catch (e) {
     return false;
   } finally {
