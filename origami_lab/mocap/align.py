@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 from scipy.spatial.transform import Rotation
 
 #: Rotation taking Motive's Y-up frame (x, y up, z) to a Z-up frame: p_zup = M @ p_yup,
@@ -97,6 +96,8 @@ def align_time(t_a, x_a, t_b, x_b, max_lag: float, *, dt: float | None = None) -
     step = dt or min(np.median(np.diff(t_a)), np.median(np.diff(t_b)))
     grid = np.arange(min(t_a[0], t_b[0]), max(t_a[-1], t_b[-1]) + step / 2, step)
     a, b = _resample(t_a, x_a, grid), _resample(t_b, x_b, grid)
+
+    from scipy import signal  # here: a live kernel need not import scipy.signal
 
     lags = signal.correlation_lags(grid.size, grid.size)
     # Pearson correlation over the valid pairs at each lag: every sum Σ_i f(b[i]) g(a[i − lag])
