@@ -28,19 +28,14 @@ from pathlib import Path
 
 import serial.tools.list_ports
 
+from origami_lab.stk500 import FlashError  # the flasher's errors derive from it
+
 BOOTLOADER_BAUD = 115200
 """Optiboot on the Uno R3 [bit/s] (the older ATmegaBOOT of the Duemilanove uses 57,600)."""
 
 
 VIAS = ("avrdude", "builtin")
 """The two routes of :func:`flash_firmware`."""
-
-
-class FlashError(RuntimeError):
-    """Flashing cannot start, avrdude failed, or the bootloader session failed.
-
-    The message says what to do; :mod:`origami_lab.stk500` derives its errors from it.
-    """
 
 
 def _known_ports() -> list[str]:

@@ -42,7 +42,14 @@ import os
 import time
 from pathlib import Path
 
-from origami_lab.flash import FlashError
+
+class FlashError(RuntimeError):
+    """Flashing cannot start, avrdude failed, or the bootloader session failed.
+
+    The message says what to do; the errors below derive from it, and
+    :mod:`origami_lab.flash` (avrdude's route) raises it too.
+    """
+
 
 STK_OK = 0x10
 STK_FAILED = 0x11

@@ -144,7 +144,11 @@ def test_speed_max_means_one_thing_everywhere():
 def _imports(path: pathlib.Path, package: str) -> set[str]:
     mod = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    for node in ast.walk(tree):  # imports only for type checkers run nothing
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            node.body = []
+    for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
             out |= {n for n in names if n.startswith(package)}
@@ -152,11 +156,6 @@ def _imports(path: pathlib.Path, package: str) -> set[str]:
             out |= {a.name for a in node.names if a.name.startswith(package)}
     out.discard(mod)
     return out
-
-
-DEFERRED_CYCLES_LEFT = {("origami_lab.flash", "origami_lab.stk500")}
-"""Known cycles through an import deferred into a function: flash imports stk500 inside
-``flash_firmware``, stk500 imports flash's error at the top (files outside issue 13)."""
 
 
 def test_the_import_graph_of_the_library_has_no_cycle():
@@ -168,8 +167,6 @@ def test_the_import_graph_of_the_library_has_no_cycle():
     graph = {m: {d for d in _imports(p, "origami_lab") if d in files} for m, p in files.items()}
     # a package's __init__ re-exporting its modules is not a cycle of the modules
     graph = {m: {d for d in ds if not m.startswith(d + ".")} for m, ds in graph.items()}
-    for a, b in DEFERRED_CYCLES_LEFT:
-        graph[a].discard(b)
     seen, stack, path = set(), set(), []
 
     def visit(m):

@@ -185,12 +185,6 @@ def test_the_live_panel_streams_on_the_newest_versions(tmp_path):
     check_streamed(run_live_panel(tmp_path, []))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="ipykernel 7.0.1 (repo2docker 2026.4.0's lock): widget updates from the panel's "
-    "thread raise LookupError: <ContextVar name='shell_parent'> (ipython/ipykernel#1450); "
-    "binder/requirements.txt pins ipykernel>=7.1 until the panel updates on the kernel's loop",
-)
 def test_the_live_panel_streams_on_repo2dockers_locked_versions(tmp_path, lock_overlay):
     result = run_live_panel(tmp_path, [lock_overlay])
     assert result["versions"]["ipykernel"] == "7.0.1", result["versions"]

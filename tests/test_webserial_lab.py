@@ -38,7 +38,7 @@ PREFIX = "/user/student/"
 CELLS = [
     # 1. the panel, its chooser on the USB board in this browser: its page shows at once
     """from origami_lab import rig, widgets
-panel = widgets.LabPanel(url=widgets.USB_BROWSER)
+panel = widgets.LabPanel(url=widgets.USB_BROWSER, connect_timeout=20)
 panel""",
     # 2. after the student's click: a cell that blocks for 30 s of board time
     """import json

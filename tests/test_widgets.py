@@ -409,8 +409,9 @@ def test_a_panel_without_3d_view_still_streams_its_plot(maps):
         panel.start_streaming(background=False)
         run(panel, 1.0)
         assert not panel._plot_server.scene  # a plot server only: no meshcat page
-        _, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) > 0))
-        assert len(rows) == len(panel.history()["t"]) > 0
+        n = len(panel.history()["t"])  # the updater ticks by hand here: no new rows
+        _, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) >= n))
+        assert len(rows) == n > 0
     finally:
         panel.close()
     with pytest.raises(RuntimeError, match="closed"):
