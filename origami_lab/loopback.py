@@ -48,6 +48,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from urllib.parse import urlsplit
 
+import tornado.web
+
 #: The websocket URL's query parameter that carries the server's secret.
 KEY_PARAMETER = "origami_key"
 
@@ -200,3 +202,10 @@ def refuse_unless_allowed(handler, guard: LoopbackGuard, *, need_key: bool) -> b
     handler.set_header("Content-Type", "text/plain; charset=utf-8")
     handler.finish(reason + "\n")
     return False
+
+
+class NoContent(tornado.web.RequestHandler):
+    """``/favicon.ico`` and the like: 204, so a browser asks once and logs no 404."""
+
+    def get(self) -> None:
+        self.set_status(204)

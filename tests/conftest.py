@@ -7,6 +7,7 @@ Tests that need an outside tool (a browser, the AVR toolchain, simavr, ngspice) 
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 
@@ -48,3 +49,60 @@ def traced_peak(call):
         return result, tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
+
+
+@contextlib.contextmanager
+def jupyter_server_process(folder, app: str, base_url: str, *args: str, env=None,
+                           start_timeout: float = 90.0):  # fmt: skip
+    """A real Jupyter server (``python -m APP``) on a free loopback port, as root too.
+
+    Yields ``(base, token)``: the server's URL with ``base_url`` and its login token.
+    Its log is ``folder / "jupyter.log"``, shown when it does not start.
+    """
+    import secrets
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    token = secrets.token_hex(16)
+    cmd = [
+        sys.executable, "-m", app, "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}",
+        "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}",
+        "--ServerApp.open_browser=False", "--allow-root",  # CI runs as root
+        f"--ServerApp.base_url={base_url}", f"--ServerApp.root_dir={folder}", *args,
+    ]  # fmt: skip
+    full_env = {
+        **os.environ,
+        "JUPYTER_CONFIG_DIR": str(folder / "config"),
+        "JUPYTER_RUNTIME_DIR": str(folder / "runtime"),
+        "JUPYTER_NO_CONFIG": "1",
+        **(env or {}),
+    }
+    log_path = folder / "jupyter.log"
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=full_env)
+        base = f"http://127.0.0.1:{port}{base_url}"
+        try:
+            deadline = time.monotonic() + start_timeout
+            while True:
+                try:
+                    with urllib.request.urlopen(f"{base}api/status?token={token}", timeout=2):
+                        break
+                except OSError:
+                    if proc.poll() is not None or time.monotonic() > deadline:
+                        log.flush()
+                        pytest.fail(f"{app} did not start:\n{log_path.read_text()}")
+                    time.sleep(0.25)
+            yield base, token
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()

@@ -10,17 +10,12 @@ canvas is not blank, and that the view follows the configuration.
 from __future__ import annotations
 
 import io
-import os
-import secrets
 import socket
-import subprocess
-import sys
 import time
-import urllib.request
 
 import numpy as np
 import pytest
-from conftest import require, require_tool
+from conftest import jupyter_server_process, require, require_tool
 
 from origami_lab import kinematics, loopback
 from origami_lab.geometry import ManipulatorGeometry
@@ -193,51 +188,14 @@ def jupyter_server(tmp_path):
         import jupyter_server_proxy  # noqa: F401
     except ImportError:
         require(False, "needs jupyter_server and jupyter-server-proxy")
-    port, token = free_port(), secrets.token_hex(16)
-    cmd = [
-        sys.executable,
-        "-m",
+    with jupyter_server_process(
+        tmp_path,
         "jupyter_server",
-        "--ServerApp.ip=127.0.0.1",
-        f"--ServerApp.port={port}",
-        "--ServerApp.port_retries=0",
-        f"--IdentityProvider.token={token}",
-        "--ServerApp.open_browser=False",
-        "--allow-root",  # CI runs as root
-        f"--ServerApp.base_url={HUB_PREFIX}",  # as a JupyterHub single-user server
-        f"--ServerApp.root_dir={tmp_path}",
+        HUB_PREFIX,  # as a JupyterHub single-user server
         "--ServerApp.jpserver_extensions={'jupyter_server_proxy': True}",
-    ]
-    env = {
-        **os.environ,
-        "JUPYTER_CONFIG_DIR": str(tmp_path / "config"),
-        "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime"),
-        "JUPYTER_NO_CONFIG": "1",
-    }
-    log = open(tmp_path / "jupyter.log", "w")
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
-    base = f"http://127.0.0.1:{port}{HUB_PREFIX}"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                with urllib.request.urlopen(f"{base}api/status?token={token}", timeout=2):
-                    break
-            except OSError:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    log.flush()
-                    why = (tmp_path / "jupyter.log").read_text()
-                    pytest.fail(f"jupyter-server did not start:\n{why}")
-                time.sleep(0.25)
-        yield base, token
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+        start_timeout=60,
+    ) as server:
+        yield server
 
 
 def test_a_page_of_another_origin_cannot_watch(page):

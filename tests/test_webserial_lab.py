@@ -12,17 +12,11 @@ the bridge's own thread, never waiting for the kernel's main thread.
 from __future__ import annotations
 
 import json
-import os
-import secrets
-import subprocess
-import sys
 import time
-import urllib.request
 
 import nbformat
 import pytest
-from conftest import require, require_tool
-from test_viewer_browser import free_port
+from conftest import jupyter_server_process, require, require_tool
 from test_webserial import SIM_TOOLS
 
 from origami_lab.viewer.headless import CHROMIUM_ARGS
@@ -75,46 +69,17 @@ def lab(tmp_path):
     nb.cells = [nbformat.v4.new_code_cell(c) for c in CELLS]
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3"}
     nbformat.write(nb, tmp_path / "usb.ipynb")
-    port, token = free_port(), secrets.token_hex(16)
-    cmd = [
-        sys.executable, "-m", "jupyterlab",
-        "--ServerApp.ip=127.0.0.1", f"--ServerApp.port={port}", "--ServerApp.port_retries=0",
-        f"--IdentityProvider.token={token}", "--ServerApp.open_browser=False", "--allow-root",
-        f"--ServerApp.base_url={PREFIX}", f"--ServerApp.root_dir={tmp_path}",
+    with jupyter_server_process(
+        tmp_path,
+        "jupyterlab",
+        PREFIX,
         "--LabApp.expose_app_in_browser=True",
         "--ServerApp.allow_remote_access=True",  # the hub at http://insecure.test (below)
         "--ServerApp.jpserver_extensions={'jupyter_server_proxy': True, 'jupyterlab': True}",
-    ]  # fmt: skip
-    env = {
-        **os.environ,
-        "JUPYTERHUB_SERVICE_PREFIX": PREFIX,  # what a hub's single-user server and kernel see
-        "JUPYTER_CONFIG_DIR": str(tmp_path / "config"),
-        "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime"),
-        "JUPYTER_NO_CONFIG": "1",
-    }
-    log = open(tmp_path / "lab.log", "w")
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env)
-    base = f"http://127.0.0.1:{port}{PREFIX}"
-    try:
-        deadline = time.monotonic() + 90
-        while True:
-            try:
-                with urllib.request.urlopen(f"{base}api/status?token={token}", timeout=2):
-                    break
-            except OSError:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    log.flush()
-                    pytest.fail(f"jupyter lab did not start:\n{(tmp_path / 'lab.log').read_text()}")
-                time.sleep(0.25)
+        # what a hub's single-user server and kernel see
+        env={"JUPYTERHUB_SERVICE_PREFIX": PREFIX},
+    ) as (base, token):
         yield base, token, tmp_path
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
 
 
 def run_cell(page, folder, index: int, done: str, timeout: float) -> None:

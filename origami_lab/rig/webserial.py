@@ -149,11 +149,6 @@ def _retrieve(future) -> None:
     future.exception()  # a page gone mid-write is handled by on_close; no log noise
 
 
-class _NoContent(tornado.web.RequestHandler):
-    def get(self) -> None:
-        self.set_status(204)
-
-
 class Bridge:
     """The kernel's end of ``webserial://``: a page server and websocket on 127.0.0.1.
 
@@ -233,7 +228,7 @@ class Bridge:
             [
                 (r"/", _Html, {"body": page_html(), "bridge": self}),
                 (r"/ws", _PageSocket, {"bridge": self}),
-                (r"/favicon\.ico", _NoContent),
+                (r"/favicon\.ico", loopback.NoContent),
             ],
             log_function=lambda handler: None,
             websocket_max_message_size=1 << 20,

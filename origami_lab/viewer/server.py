@@ -51,7 +51,7 @@ import tornado.web
 import tornado.websocket
 import umsgpack
 
-from origami_lab.loopback import KEY_PARAMETER, LoopbackGuard, refuse_unless_allowed
+from origami_lab.loopback import KEY_PARAMETER, LoopbackGuard, NoContent, refuse_unless_allowed
 from origami_lab.viewer import plot
 from origami_lab.viewer.page import layout_message, live_boot, meshcat_js, render_page
 
@@ -138,11 +138,6 @@ class _Page(tornado.web.RequestHandler):
         self.write(self.body)
 
 
-class _NoContent(tornado.web.RequestHandler):
-    def get(self) -> None:
-        self.set_status(204)
-
-
 class ViewerServer:
     """Serve the viewer page and stream meshcat commands and frames to every browser.
 
@@ -223,7 +218,7 @@ class ViewerServer:
         routes = [
             (r"/plot/", _Page, {"body": self._plot_page, "content_type": html, **guard}),
             (r"/plot/ws", _Client, {"server": self, "stream": "plot"}),
-            (r"/favicon\.ico", _NoContent),
+            (r"/favicon\.ico", NoContent),
         ]
         if self.scene:
             routes += [
