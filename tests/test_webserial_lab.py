@@ -39,8 +39,9 @@ panel""",
 with rig.open_rig("webserial://?baud=115200&wait=60", timeout=10) as r:
     r.start_stream(400)
     r.read(timeout=2.0)
+    st0 = r.stats  # the 30 s stretch alone: the auto-reset may cut a frame before it
     s = r.read_for(30.0)
-    st = r.stats
+    st = {k: v - st0[k] for k, v in r.stats.items()}
     result = {"firmware": r.hello["firmware"], "n": len(s),
               "span": float(s["t"][-1] - s["t"][0]), "seq_gaps": st["seq_gaps"],
               "crc_errors": st["crc_errors"], "overruns": st["overruns"],
