@@ -208,8 +208,9 @@ def connected_rig(bridge, page, baud=115200):
 def stream_without_gaps(r, rate, seconds):
     r.start_stream(rate)
     r.read(timeout=2.0)  # the first samples, then the clean stretch
+    st0 = r.stats  # counted over the stretch alone: the auto-reset may cut a boot frame
     s = r.read_for(seconds, timeout=seconds * 3 + 10)
-    st = r.stats
+    st = {k: v - st0[k] for k, v in r.stats.items()}
     dt = np.diff(s["t"])
     return s, st, dt
 
