@@ -159,14 +159,14 @@ def test_the_coupled_plant_tells_its_truth_as_the_mock_does(built):
 
 
 def test_a_board_reset_mid_stream_restarts_the_clock(built):
-    """The Uno resets (DTR, brown-out): its HELLO is counted and time starts again at 0."""
+    """The Uno resets (DTR, brown-out): its HELLO is counted, time starts again at 0, and
+    the driver asks the silent new boot for the stream it still wants."""
     with open_sim("plant=0&speed=1") as r:  # the chip in real time: board s = wall s
         r.start_stream(100)
         before = r.read_for(0.5, timeout=WAIT)
         t_reset = time.monotonic()
         reset_and_wait_for_hello(r)
-        r.start_stream(100)
-        after = r.read_for(0.1, timeout=WAIT)
+        after = r.read_for(0.1, timeout=WAIT)  # no start_stream: the driver asked again
         since_reset = time.monotonic() - t_reset
     # board time restarted at the reset: no more of it has passed than of wall time
     assert after["t"][0] <= since_reset + 0.01

@@ -164,6 +164,10 @@ def test_a_hub_over_plain_http_says_why_the_chooser_cannot_open(lab):
         assert page.evaluate("window.isSecureContext") is False
         message = page.evaluate("origamiSerial.message")
         assert "not a secure context" in message and "https" in message
+        # the page said so to the page's reader; the bridge hears it over the websocket
+        deadline = time.monotonic() + 30
+        while (bridge.problem or {}).get("kind") != "insecure" and time.monotonic() < deadline:
+            time.sleep(0.05)
         bridge_sees = bridge.page
         with pytest.raises(rig.RigError, match="not a secure context"):
             rig.open_rig(f"webserial://?bridge={bridge.port}")

@@ -205,6 +205,7 @@ class Rig:
         """(error name, offending message name) of the board's ERROR frames, newest last."""
         self._n_board_errors = 0
         self._board_resets = 0
+        self._stream_rate: int | None = None  # what start_stream asked, resumed after a reset
         self._unwrap = TimeUnwrapper()
         self._keepalive = keepalive
         self._last_tx_wall = 0.0
@@ -300,16 +301,24 @@ class Rig:
             raise RigDisconnected(f"{self.port}: disconnected ({self._gone})")
 
     def start_stream(self, rate_hz: float) -> None:
-        """Ask the board to send SAMPLE frames at ``rate_hz`` [Hz]."""
+        """Ask the board to send SAMPLE frames at ``rate_hz`` [Hz].
+
+        The request stands until :meth:`stop_stream`: a board that resets (the auto-reset
+        of a port opening, a brown-out) boots silent, so the driver asks it again when its
+        new HELLO arrives. A STREAM that reached the bootloader instead of the firmware is
+        not lost that way.
+        """
         lo, hi = self.hello["rate_min_hz"], self.hello["rate_max_hz"]
         if not lo <= rate_hz <= hi or int(rate_hz) != rate_hz:
             raise ValueError(f"rate_hz must be a whole number in [{lo}, {hi}] Hz, got {rate_hz!r}")
         self._check_alive()
+        self._stream_rate = int(rate_hz)
         self._send("STREAM", enable=1, rate_hz=int(rate_hz))
 
     def stop_stream(self) -> None:
         """Stop the SAMPLE frames (already received ones stay readable)."""
         self._check_alive()
+        self._stream_rate = None
         self._send("STREAM", enable=0, rate_hz=0)
 
     def set_motors(self, duties, hold: float = HOLD_S) -> None:
@@ -470,6 +479,11 @@ class Rig:
                     with self._write_lock:  # it booted with its motors off: keep them so
                         self._hold = None
                         self._duties = np.zeros(self.n_channels, dtype=np.int64)
+                    if self._stream_rate is not None and self._gone is None:
+                        try:  # it booted silent: ask again for what the host still wants
+                            self._send("STREAM", enable=1, rate_hz=self._stream_rate)
+                        except RigDisconnected:
+                            pass  # _gone is set: the next call says so
             self._cond.notify_all()
 
     def _store(self, rows: np.ndarray) -> None:
@@ -670,6 +684,7 @@ class Rig:
         with self._write_lock:
             self._duties = np.zeros(self.n_channels, dtype=np.int64)  # no keepalive after this
             self._hold = None
+            self._stream_rate = None
         if self._gone is None:
             for name, fields in (("STOP_ALL", {}), ("STREAM", {"enable": 0, "rate_hz": 0})):
                 try:
