@@ -375,7 +375,7 @@ def _counts_over_range(*, chain, tendon, geometry, **_):
 
 
 def _reach(ctx):
-    from origami_lab.widgets import reach_interval
+    from origami_lab.live_lab import reach_interval
 
     return reach_interval(np.radians(30), np.radians(90), _geometry(ctx))
 

@@ -7,19 +7,21 @@
     panel = LabPanel()          # a rig chooser (mock:// or the Arduino's port), the sliders,
     panel                       # readouts, a live plot and the 3D view; last line of a cell
 
-The panel closes the loop on the *proprioceptive estimate*, as the paper's conclusion
-asks: a slider sets target tendon lengths, and on every tick the
-:class:`~origami_lab.experiments.TendonController` compares them with the lengths
-reconstructed from the threads' resistance (:mod:`origami_lab.reconstruction`) and sets
-the motors. The plant's truth is never used to control; on the mock it is drawn as an
-orange ghost beside the estimate, so the sensing error shows.
+The panel is a widget layout over one :class:`~origami_lab.live_lab.LiveLab`, the lab's
+logic without widgets (targets, reachability, the control step; tested on its own): a
+slider sets target tendon lengths (or a bend, through inverse kinematics), and on every
+tick the lab compares them with the lengths reconstructed from the threads' resistance
+and sets the motors. The loop closes on the *proprioceptive estimate*, as the paper's
+conclusion asks; on the mock the plant's truth is drawn as an orange ghost beside the
+estimate, so the sensing error shows.
 
-One tick, :meth:`LabPanel.step`, is read → reconstruct → control → viewer → plot →
-readouts. While streaming, one background thread calls it a few times a second (as
-TCLab's widget updates from a periodic callback), so no cell blocks and the sliders stay
-alive; tests and headless notebooks call :meth:`~LabPanel.step` themselves instead. Slider
-callbacks only set the target: nothing is written to the rig from a callback, and the
-motor command goes out at most once per ``command_interval`` of the rig's clock.
+One tick, :meth:`LabPanel.step`, is the lab's step (read → reconstruct → control), then
+viewer → plot → readouts. While streaming, one background thread calls it a few times a
+second (as TCLab's widget updates from a periodic callback), so no cell blocks and the
+sliders stay alive; tests and headless notebooks call :meth:`~LabPanel.step` themselves
+instead. Slider callbacks only set the target: nothing is written to the rig from a
+callback, and the motor command goes out at most once per ``command_interval`` of the
+rig's clock.
 
 What a tick costs the kernel is kept small, since a hub runs one panel per student: the
 3D view and the live plot are drawn by the browser (the kernel sends a frame of
@@ -31,6 +33,10 @@ blocks the kernel does not stop the rig or the 3D view. Widgets are only ever ch
 the thread that built the panel (the kernel's event loop): the updater hands its changes
 to that loop (latest wins), because ipykernel 7.0.x cannot send a widget's message from
 another thread (``LookupError: <ContextVar name='shell_parent'>``, ipython/ipykernel#1450).
+
+:class:`~origami_lab.live_lab.RateLimiter`, :func:`~origami_lab.live_lab.reach_interval`
+and :func:`~origami_lab.live_lab.mock_calibration` live in :mod:`origami_lab.live_lab`;
+they are importable from here too.
 """
 
 from __future__ import annotations
@@ -40,19 +46,31 @@ import contextvars
 import html
 import threading
 import time
-from collections import deque
 from pathlib import Path
 
 import numpy as np
 
-from origami_lab import bridge, experiments, kinematics
+from origami_lab import experiments, kinematics
 from origami_lab.calibration import TendonMaps
 from origami_lab.geometry import ManipulatorGeometry
-from origami_lab.reconstruction import Estimator, StreamingReconstructor
-from origami_lab.rig import RigDisconnected, RigError, RigTimeout, list_ports, open_rig
-from origami_lab.rig.driver import HOLD_S
+from origami_lab.live_lab import LiveLab, RateLimiter, mock_calibration, reach_interval
+from origami_lab.reconstruction import Estimator
+from origami_lab.rig import list_ports
+
+__all__ = [
+    "MOCK_URL",
+    "SIM_CHIP",
+    "USB_BROWSER",
+    "LabPanel",
+    "LiveLab",
+    "RateLimiter",
+    "chooser_url",
+    "mock_calibration",
+    "reach_interval",
+]
 
 MOCK_URL = "mock://?seed=1&speed=1"
+"""The default rig: the simulated rig in real time (see :mod:`origami_lab.rig.protocol_mock`)."""
 USB_BROWSER = "webserial:// (USB board in this browser)"
 """The chooser's entry for the Uno on the student's laptop (Web Serial, through the page)."""
 SIM_CHIP = "sim://?seed=1 (the firmware on a simulated chip)"
@@ -64,84 +82,7 @@ def chooser_url(entry: str) -> str:
     return entry.strip().split(" (", 1)[0].strip()
 
 
-"""The default rig: the simulated rig in real time (see :mod:`origami_lab.rig.protocol_mock`)."""
-
 _COLOURS = {"info": "#1f2328", "ok": "#1a7f37", "warn": "#9a6700", "error": "#cf222e"}
-
-
-class RateLimiter:
-    """Lets an action through at most once per ``interval`` [s] of a clock.
-
-    ``ready(now)`` is True, and remembers ``now``, when ``interval`` has passed since the
-    last time it was True (or never was). A clock that goes back (a board that reset)
-    starts the count again.
-    """
-
-    def __init__(self, interval: float) -> None:
-        if not interval >= 0:
-            raise ValueError(f"interval must be >= 0 s, got {interval!r}")
-        self.interval = float(interval)
-        self._last: float | None = None
-
-    def ready(self, now: float) -> bool:
-        """True if an action may happen at time ``now`` [s] (and it then counts as done)."""
-        if self._last is None or now < self._last or now - self._last >= self.interval:
-            self._last = float(now)
-            return True
-        return False
-
-    def reset(self) -> None:
-        """Forget the last action: the next :meth:`ready` is True."""
-        self._last = None
-
-
-def reach_interval(theta: float, phi: float, geometry: ManipulatorGeometry) -> tuple[float, float]:
-    """The range of ΔL [m] that keeps every tendon within its travel at bend (θ, φ).
-
-    A tendon only pulls: its length stays in [rest − stroke, rest]. With
-    ``l_i = L_rest + ΔL − d·θ·cos(β_i − φ)`` that needs
-    ``−stroke + d·θ·max_i cos(β_i − φ) ≤ ΔL ≤ d·θ·min_i cos(β_i − φ)``: any bend needs the
-    tube shortened (the tendon on the outside of the bend would otherwise be longer than
-    at rest). Empty (lo > hi) when the bend is out of reach at any ΔL.
-
-    Parameters
-    ----------
-    theta, phi : float
-        Bending angle and direction [rad].
-    geometry : ManipulatorGeometry
-        d, tendon angles, rest length and stroke.
-
-    Returns
-    -------
-    (lo, hi) : floats [m]
-    """
-    c = np.cos(np.asarray(geometry.tendon_angles) - phi)
-    dt = geometry.d * theta
-    return float(-geometry.stroke + dt * c.max()), float(dt * c.min())
-
-
-def mock_calibration(path=None, *, seed: int = 1) -> TendonMaps:
-    """Resistance → length maps of the mock's tendons, made the paper's way.
-
-    Pulls each tendon of ``mock://?seed=SEED&speed=max`` through its range while the
-    simulated video tracker follows markers along its edge, then fits the maps
-    (:func:`~origami_lab.experiments.calibrate_on_mock`); a fraction of a second.
-
-    Parameters
-    ----------
-    path : path-like, optional
-        A JSON file of maps (:meth:`TendonMaps.save`): loaded if it exists, else written
-        after the fit.
-    seed : int
-        The mock's seed (the threads are the same for every seed; noise differs).
-    """
-    if path is not None and Path(path).exists():
-        return TendonMaps.load(path)
-    with open_rig(f"mock://?seed={int(seed)}&speed=max") as r:
-        maps, _, _ = experiments.calibrate_on_mock(r, bridge.paper_chain(), seed=seed)
-    if path is not None:
-        maps.save(path)
-    return maps
 
 
 class LabPanel:
@@ -157,12 +98,14 @@ class LabPanel:
     url : str
         The rig the chooser starts on: ``mock://…`` or a port (``/dev/ttyACM0``, ``COM3``).
     geometry : ManipulatorGeometry, optional
-        Default ``ManipulatorGeometry()``; the slider ranges follow its rest length and stroke.
+        Default ``ManipulatorGeometry()``; the slider ranges follow its rest length and
+        stroke, the number of tendon sliders its tendons.
     maps : TendonMaps, optional
         The rig's calibration (notebook 03, :meth:`TendonMaps.load`). Default: the mock's,
         :func:`mock_calibration`. A real board needs its own.
     chain : ReadoutChain, optional
-        Counts → ohms; default :func:`origami_lab.bridge.paper_chain`.
+        Counts → ohms; default: the rig's, from its HELLO (:attr:`Rig.chain
+        <origami_lab.rig.Rig.chain>`).
     estimator : Estimator, optional
         Instead of ``maps``/``chain``/``geometry``: the whole estimator. Its ``fs_hz`` is
         the stream rate.
@@ -186,6 +129,8 @@ class LabPanel:
 
     Attributes
     ----------
+    lab : LiveLab
+        The logic: rig, target, estimate, control step. The attributes below are its.
     n_tendons : int
         Tendons (and sliders, motors), from the geometry.
     target : ndarray (n_tendons,) or None
@@ -217,46 +162,27 @@ class LabPanel:
     ) -> None:
         if not refresh_hz > 0:
             raise ValueError(f"refresh_hz must be positive, got {refresh_hz!r} Hz")
-        if estimator is None:
-            g = ManipulatorGeometry() if geometry is None else geometry
-            self._default_maps = maps is None
-            maps = mock_calibration() if maps is None else maps
-            chain = bridge.paper_chain() if chain is None else chain
-            estimator = Estimator(chain, maps, g, fs_hz=float(rate_hz))
-        else:
-            self._default_maps = False
-        self.estimator = estimator
-        self.geometry = estimator.geometry
-        self.controller = experiments.TendonController() if controller is None else controller
-        if estimator.fs_hz != int(estimator.fs_hz):
-            raise ValueError(
-                f"the estimator's fs_hz must be a whole number of Hz (the rig streams at whole "
-                f"rates), got {estimator.fs_hz!r}"
-            )
-        self.rate_hz = estimator.fs_hz
+        self._ui = _KernelLoop()
+        self.lab = LiveLab(
+            geometry=geometry,
+            maps=maps,
+            chain=chain,
+            estimator=estimator,
+            controller=controller,
+            rate_hz=rate_hz,
+            command_interval=command_interval,
+            history_window=plot_window,
+            connect_timeout=connect_timeout,
+            on_message=self._show_status,
+            on_state=self._update_buttons,
+        )
         self.refresh_hz = float(refresh_hz)
-        self.connect_timeout = float(connect_timeout)
         self.readout_interval = float(readout_interval)
         self.plot_window = float(plot_window)
-        self.n_tendons = len(self.geometry.tendon_angles)
-
-        self.rig = None
-        self.streaming = False
-        self.target: np.ndarray | None = None
-        self.estimate = None
-        self.duties = np.zeros(self.n_tendons)
-        self.message = ""
-        self.n_steps = 0
-        self._plant = None
-        self._ui = _KernelLoop()
-        self._live = StreamingReconstructor(estimator)
-        self._limiter = RateLimiter(command_interval)
-        self._lock = threading.RLock()
         self._halt = threading.Event()
         self._thread: threading.Thread | None = None
         self._syncing = False
         self._sent: dict[int, float] = {}  # id(slider) → value the panel last set on it
-        self._history: deque = deque(maxlen=20_000)
         self._last_readout = -np.inf
 
         self._own_viewer = viewer is None
@@ -280,6 +206,24 @@ class LabPanel:
             self._adopt(rig)
         else:
             self._say("Choose a rig and press Connect (mock:// is the simulated rig).")
+
+    # ------------------------------------------------------------ the lab's state
+
+    rig = property(lambda self: self.lab.rig, doc="The open rig, or None.")
+    streaming = property(lambda self: self.lab.streaming, doc="True while the rig streams.")
+    target = property(lambda self: self.lab.target, doc="Target tendon lengths [m], or None.")
+    estimate = property(lambda self: self.lab.estimate, doc="The last block reconstructed.")
+    duties = property(lambda self: self.lab.duties, doc="The last duties sent.")
+    message = property(lambda self: self.lab.message, doc="The status line's text.")
+    n_steps = property(lambda self: self.lab.n_steps, doc="Ticks that read samples.")
+    n_tendons = property(lambda self: self.lab.n_tendons, doc="Tendons, from the geometry.")
+    geometry = property(lambda self: self.lab.geometry, doc="The manipulator's geometry.")
+    estimator = property(lambda self: self.lab.estimator, doc="Counts → shape.")
+    controller = property(lambda self: self.lab.controller, doc="Estimate, target → duties.")
+    rate_hz = property(lambda self: self.lab.rate_hz, doc="Sample rate asked of the rig [Hz].")
+    connect_timeout = property(
+        lambda self: self.lab.connect_timeout, doc="How long Connect waits for HELLO [s]."
+    )
 
     # ------------------------------------------------------------------ widgets
 
@@ -412,6 +356,8 @@ class LabPanel:
         return options
 
     def _update_buttons(self) -> None:
+        if not hasattr(self, "start_button"):  # the lab spoke before the widgets exist
+            return
         connected, streaming = self.rig is not None, self.streaming
         disabled = {
             self.connect_button: False,
@@ -429,7 +375,10 @@ class LabPanel:
         self._ui.set("buttons", apply)
 
     def _say(self, text: str, level: str = "info") -> None:
-        self.message = text
+        self.lab.say(text, level)
+
+    def _show_status(self, text: str, level: str) -> None:
+        """The lab's ``on_message``: its message on the status line."""
         colour = _COLOURS.get(level, _COLOURS["info"])
         if hasattr(self, "status"):
             value = f'<span style="color:{colour}">{html.escape(text)}</span>'
@@ -471,129 +420,42 @@ class LabPanel:
             if not webserial.bridge().has_board:
                 self._say(webserial.bridge().explain() + "; then press Connect again.", "warn")
                 return False
-        self._say(f"connecting to {url} …")
-        try:
-            rig = open_rig(url, timeout=self.connect_timeout)
-        except RigTimeout as e:
-            self._say(f"No answer from {url}: {e}", "error")
-            return False
-        except RigError as e:
-            self._say(f"Could not connect to {url}: {e}", "error")
-            return False
-        self._adopt(rig)
-        return True
+        ok = self.lab.connect(url)
+        if ok:
+            self._clear_plot()
+        return ok
 
     def _adopt(self, rig) -> None:
-        with self._lock:
-            self.rig = rig
-            self.streaming = False
-            self.target = None
-            self.duties = np.zeros(self.n_tendons)
-            self._plant = rig.truth_source
-            self._limiter.reset()
-            self._clear_history()
-        h = rig.hello
-        text = (
-            f"Connected to {rig.port}: {h['firmware']} "
-            f"{'.'.join(map(str, h['fw_version']))}. Press Start streaming."
-        )
-        level = "ok"
-        if self._default_maps and self._plant is None:
-            text += (
-                " This panel uses the mock's calibration: pass maps=TendonMaps.load(…) "
-                "with your rig's (notebook 03)."
-            )
-            level = "warn"
-        self._say(text, level)
-        self._update_buttons()
+        if self.lab.adopt(rig):
+            self._clear_plot()
 
     def disconnect(self) -> None:
         """Stop the updater, the motors, the stream and any recording; close the rig."""
         self.stop_updates()
-        with self._lock:
-            rig, self.rig = self.rig, None
-            self.streaming = False
-            self.duties = np.zeros(self.n_tendons)
-            if rig is not None:
-                try:
-                    rig.stop()
-                except RigError:
-                    pass
-                rig.close()
+        self.lab.disconnect()
         if self.record_button.value:
-            self._syncing = True
-            try:
-                self.record_button.value = False
-            finally:
-                self._syncing = False
-        if rig is not None:
-            self._say(f"Disconnected from {rig.port}: motors stopped.")
-        self._update_buttons()
-
-    def _lost(self, err: Exception) -> None:
-        """The rig went away mid-stream (called under the lock, maybe by the updater)."""
-        rig, self.rig = self.rig, None
-        self.streaming = False
-        self._halt.set()
-        if rig is not None:
-            rig.close()
-        self._say(f"Lost the rig: {err}. Check the cable, then Connect again.", "error")
-        self._update_buttons()
+            self._sync_record_button(False)
 
     def start_streaming(self, background: bool = True) -> None:
         """Ask the rig for samples at ``rate_hz``; with ``background``, start the updater.
 
         Without ``background`` nothing happens until :meth:`step` is called.
         """
-        with self._lock:
-            if self.rig is None:
-                self._say("Connect a rig first.", "warn")
+        with self.lab.lock:
+            if not self.lab.start():
                 return
-            self._live.reset()
-            self._clear_history()
-            try:
-                self.rig.read()  # drop what is left of an earlier stream
-                self.rig.start_stream(int(self.rate_hz))
-            except RigDisconnected as e:
-                self._lost(e)
-                return
-            except ValueError as e:
-                self._say(f"Cannot stream: {e}", "error")
-                return
-            self.streaming = True
-        self._say("Streaming: move a slider to set a target.", "ok")
-        self._update_buttons()
+            self._clear_plot()
         if background:
             self.start_updates()
 
     def stop_streaming(self) -> None:
         """Stop the updater, the motors (no estimate, no control) and the stream."""
         self.stop_updates()
-        with self._lock:
-            if self.rig is not None and self.streaming:
-                try:
-                    self.rig.stop()
-                    self.rig.stop_stream()
-                except RigDisconnected as e:
-                    self._lost(e)
-                    return
-                self._say("Stream stopped; motors off.")
-            self.streaming = False
-            self.duties = np.zeros(self.n_tendons)
-        self._update_buttons()
+        self.lab.stop()
 
     def stop_motors(self) -> None:
         """Forget the target and stop every motor now."""
-        with self._lock:
-            self.target = None
-            self.duties = np.zeros(self.n_tendons)
-            if self.rig is not None:
-                try:
-                    self.rig.stop()
-                except RigDisconnected as e:
-                    self._lost(e)
-                    return
-        self._say("Motors stopped; move a slider to set a new target.")
+        self.lab.stop_motors()
 
     # ---------------------------------------------------------------- recording
 
@@ -602,26 +464,14 @@ class LabPanel:
 
         The header keeps the panel's calibration, so ``reconstruct`` can read it back.
         """
-        path = Path(self.record_box.value if path is None else path)
-        with self._lock:
-            if self.rig is None:
-                self._say("Connect a rig first.", "warn")
-                return None
-            cal = {"maps": [m.to_dict() for m in self.estimator.maps.maps]}
-            try:
-                self.rig.record(path, calibration=cal)
-            except OSError as e:
-                self._say(f"Cannot record to {path}: {e}", "error")
-                return None
-        self._sync_record_button(True)
-        self._say(f"Recording to {path}.", "ok")
+        path = self.lab.start_recording(self.record_box.value if path is None else path)
+        if path is not None:
+            self._sync_record_button(True)
         return path
 
     def stop_recording(self) -> None:
         """Close the recording, if any."""
-        with self._lock:
-            if self.rig is not None:
-                self.rig.stop_recording()
+        self.lab.stop_recording()
         self._sync_record_button(False)
         self._say(f"Recording saved to {self.record_box.value}.")
 
@@ -644,24 +494,9 @@ class LabPanel:
     # ------------------------------------------------------------------ sliders
 
     def set_target(self, lengths) -> None:
-        """Target tendon lengths [m] (n_tendons,), each within [rest − stroke, rest]."""
-        lengths = np.asarray(lengths, dtype=float)
-        g = self.geometry
-        bad = (lengths < g.min_tendon_length - 1e-9) | (lengths > g.rest_length + 1e-9)
-        if lengths.shape != (self.n_tendons,) or bad.any():
-            raise ValueError(
-                f"target needs {self.n_tendons} tendon lengths in [{g.min_tendon_length:.5f}, "
-                f"{g.rest_length:.5f}] m, got {lengths!r}"
-            )
-        with self._lock:
-            self.target = lengths
-        if self.rig is None:
-            self._say("Target set; connect a rig and start streaming to move it.", "warn")
-        elif not self.streaming:
-            self._say("Target set; start streaming: the loop closes on the estimate.", "warn")
-        else:
-            mm = ", ".join(f"{x * 1e3:.1f}" for x in lengths)
-            self._say(f"Target l = ({mm}) mm.", "ok")
+        """Target tendon lengths [m] (n_tendons,), each within [rest − stroke, rest]
+        (:meth:`LiveLab.set_target <origami_lab.live_lab.LiveLab.set_target>`)."""
+        self.lab.set_target(lengths)
 
     def _echo(self, change) -> bool:
         """True for a browser's echo of a value the panel set itself.
@@ -678,7 +513,7 @@ class LabPanel:
             return
         lengths = np.array([s.value for s in self.tendon_sliders]) * 1e-3
         self.set_target(lengths)
-        cfg = kinematics.tendons_to_config(lengths, self.geometry.d)
+        cfg = kinematics.tendons_to_config(lengths, self.geometry)
         self._set_sliders(self.config_sliders["theta"], np.degrees(cfg.theta))
         if cfg.theta > 1e-6:  # φ means nothing for a straight tube: leave it
             self._set_sliders(self.config_sliders["phi"], np.degrees(cfg.phi))
@@ -696,18 +531,12 @@ class LabPanel:
         """Target the configuration (θ [rad], φ [rad], ΔL [m]) through inverse kinematics.
 
         Returns False, leaves the target as it was and says why in :attr:`message` when
-        a tendon would leave its travel [rest − stroke, rest].
+        a tendon would leave its travel [rest − stroke, rest]
+        (:meth:`LiveLab.why_not <origami_lab.live_lab.LiveLab.why_not>`).
         """
-        g = self.geometry
-        lo, hi = reach_interval(theta, phi, g)
-        cfg = kinematics.Config(g.rest_length + delta_L, phi, theta)
-        if not lo - 1e-12 <= delta_L <= hi + 1e-12:
-            self._say(_out_of_reach(cfg, delta_L, lo, hi, g), "error")
+        if not self.lab.set_config(theta, phi, delta_L):
             return False
-        lengths = kinematics.config_to_tendons(cfg, g.d)
-        lengths = np.clip(lengths, g.min_tendon_length, g.rest_length)
-        self.set_target(lengths)
-        for s, x in zip(self.tendon_sliders, lengths, strict=True):
+        for s, x in zip(self.tendon_sliders, self.target, strict=True):
             self._set_sliders(s, x * 1e3)
         s = self.config_sliders
         for name, value in (
@@ -730,78 +559,29 @@ class LabPanel:
     # ---------------------------------------------------------------- the loop
 
     def step(self):
-        """One tick: read → reconstruct → control → viewer → plot → readouts (when due).
+        """One tick: the lab's read → reconstruct → control, then viewer → plot → readouts
+        (when due).
 
         Returns the block reconstructed (a ``Trajectory``) or None when there was nothing
         to read. Safe to call from any thread; the updater calls it ``refresh_hz`` times a
         second.
         """
-        with self._lock:
-            if self.rig is None or not self.streaming:
+        with self.lab.lock:
+            tick = self.lab.step()
+            if tick is None:
                 return None
-            try:
-                block = self.rig.read()
-            except RigDisconnected as e:
-                self._lost(e)
-                return None
-            if len(block) == 0:
-                return None
-            part = self._live.process(block)
-            self.estimate = part
-            self.n_steps += 1
-            truth = self._truth()
-            if not self._control(float(block["t"][-1])):
-                return part
-            row = self._remember(part, truth)
-            self._draw(part, truth)
-            self._plot_server.plot_rows(_plot_row(row))
+            if self.rig is None:  # lost while sending the command
+                return tick.part
+            self._draw(tick.part, tick.truth)
+            self._plot_server.plot_rows(_plot_rows(self.lab.history(last=1)))
             now = time.monotonic()
             if now - self._last_readout >= self.readout_interval:
                 self._last_readout = now
-                text = self._readouts_html(part, block, truth)
+                text = self._readouts_html(tick.part, tick.block, tick.truth)
                 self._ui.set("readouts", lambda: setattr(self.readouts, "value", text))
-        return part
+        return tick.part
 
-    def _control(self, t_board: float) -> bool:
-        """Send the controller's duties when a target is set and the limiter allows."""
-        if self.target is None or not self._limiter.ready(t_board):
-            return True
-        duties = self.controller(self.estimate.lengths[-1], self.target)
-        try:
-            # each command lasts a few command intervals: renewed while the loop runs,
-            # it lapses soon after the loop stops (the updater ended, the kernel is busy)
-            self.rig.set_motors(duties, hold=max(HOLD_S, 4 * self._limiter.interval))
-        except RigDisconnected as e:
-            self._lost(e)
-            return False
-        self.duties = duties
-        return True
-
-    def _truth(self):
-        """(lengths (n,), Config, tip (3,)) of the mock's plant now, or None (scoring only)."""
-        if self._plant is None:
-            return None
-        now = self.rig.truth()
-        return None if now is None else (now.lengths, now.config, now.tip)
-
-    def _remember(self, part, truth) -> tuple:
-        nan_n, nan3 = np.full(self.n_tendons, np.nan), np.full(3, np.nan)
-        row = (
-            part.t[-1],
-            part.lengths[-1],
-            nan_n if self.target is None else self.target,
-            nan_n if truth is None else truth[0],
-            part.tip[-1],
-            nan3 if truth is None else truth[2],
-        )
-        self._history.append(row)
-        t_min = part.t[-1] - self.plot_window
-        while self._history and self._history[0][0] < t_min:
-            self._history.popleft()
-        return row
-
-    def _clear_history(self) -> None:
-        self._history.clear()
+    def _clear_plot(self) -> None:
         self._plot_server.plot_rows(np.zeros((0, 1 + 3 * self.n_tendons + 4)), clear=True)
 
     def _plot_layout(self) -> dict:
@@ -821,7 +601,7 @@ class LabPanel:
         if self.viewer is None:
             return
         cfg = kinematics.Config(*(float(x[-1]) for x in part.config))
-        self.viewer.update(cfg, ghost=None if truth is None else truth[1])
+        self.viewer.update(cfg, ghost=None if truth is None else truth.config)
 
     def _readouts_html(self, part, block, truth) -> str:
         r, l = part.ohms_filtered[-1], part.lengths[-1]
@@ -829,7 +609,7 @@ class LabPanel:
         rows = "".join(
             f"<tr><td>{i + 1}</td><td>{r[i]:.3f}</td><td>{l[i] * 1e3:.1f}</td>"
             f"<td>{tgt[i] * 1e3:.1f}</td><td>{self.duties[i]:+.2f}</td>"
-            + (f"<td>{truth[0][i] * 1e3:.1f}</td>" if truth is not None else "")
+            + (f"<td>{truth.lengths[i] * 1e3:.1f}</td>" if truth is not None else "")
             + "</tr>"
             for i in range(self.n_tendons)
         )
@@ -842,7 +622,7 @@ class LabPanel:
             f"tip = ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) mm",
         ]
         if truth is not None:
-            err = np.linalg.norm(part.tip[-1] - truth[2]) * 1e3
+            err = np.linalg.norm(part.tip[-1] - truth.tip) * 1e3
             lines.append(f"tip error vs the plant's truth: {err:.1f} mm")
         stats = self.rig.stats
         lines.append(
@@ -857,27 +637,13 @@ class LabPanel:
         )
 
     def history(self) -> dict[str, np.ndarray]:
-        """The last ``plot_window`` seconds of ticks, one row per tick that read samples.
-
-        Keys: ``t`` board time [s] (N,); ``lengths`` the estimate, ``target`` (NaN
-        without one), ``true_lengths`` (NaN off the mock) [m] (N, n_tendons); ``tip`` and
-        ``true_tip`` [m] (N, 3).
-        """
-        keys = ("t", "lengths", "target", "true_lengths", "tip", "true_tip")
-        with self._lock:
-            rows = list(self._history)
-        if not rows:
-            n = self.n_tendons
-            shapes = {"t": (0,), "tip": (0, 3), "true_tip": (0, 3)}
-            return {k: np.zeros(shapes.get(k, (0, n))) for k in keys}
-        return {k: np.array(col) for k, col in zip(keys, zip(*rows, strict=True), strict=True)}
+        """The last ``plot_window`` seconds of ticks, one row per tick that read samples
+        (:meth:`LiveLab.history <origami_lab.live_lab.LiveLab.history>`)."""
+        return self.lab.history()
 
     def redraw_plot(self) -> None:
         """Send the live plot the whole window again (the browser redraws it)."""
-        with self._lock:
-            rows = [_plot_row(r) for r in self._history]
-        n_cols = 1 + 3 * self.n_tendons + 4
-        self._plot_server.plot_rows(np.reshape(rows, (-1, n_cols)), clear=True)
+        self._plot_server.plot_rows(_plot_rows(self.lab.history()), clear=True)
 
     # ------------------------------------------------------------- the updater
 
@@ -941,37 +707,19 @@ class LabPanel:
         return f"<LabPanel {where}{', streaming' if self.streaming else ''}>"
 
 
-def _out_of_reach(cfg, delta_L, lo, hi, g: ManipulatorGeometry) -> str:
-    """Why configuration ``cfg`` cannot be reached, and what would be."""
-    where = f"θ = {np.degrees(cfg.theta):.1f}°, φ = {np.degrees(cfg.phi):.0f}°"
-    lengths = kinematics.config_to_tendons(cfg, g.d)
-    i = int(np.argmax(np.maximum(lengths - g.rest_length, g.min_tendon_length - lengths)))
-    if lengths[i] > g.rest_length:
-        side = f"longer than its rest length {g.rest_length * 1e3:.1f} mm: tendons only pull"
-    else:
-        side = f"shorter than its travel allows, {g.min_tendon_length * 1e3:.1f} mm"
-    if lo > hi:
-        fix = "no ΔL reaches this bend: bend less"
-    else:
-        fix = f"ΔL must be between {lo * 1e3:.1f} and {hi * 1e3:.1f} mm"
-    return (
-        f"Out of reach: {where} at ΔL = {delta_L * 1e3:.1f} mm needs tendon {i + 1} at "
-        f"{lengths[i] * 1e3:.1f} mm, {side}; {fix}. Nothing sent."
-    )
-
-
 def _close_tree(widget) -> None:
     for child in getattr(widget, "children", ()):
         _close_tree(child)
     widget.close()
 
 
-def _plot_row(row) -> np.ndarray:
-    """A history row as the live plot's row: t [s], lengths, targets, truths, tip x, y,
-    true tip x, y [mm] (see :func:`origami_lab.viewer.plot.plot_layout`)."""
-    t, est, tgt, true, tip, tip_true = row
-    mm = np.concatenate([est, tgt, true, tip[:2], tip_true[:2]]) * 1e3
-    return np.concatenate([[t], mm])
+def _plot_rows(h: dict[str, np.ndarray]) -> np.ndarray:
+    """History rows (:meth:`LiveLab.history`) as the live plot's rows: t [s], lengths,
+    targets, truths, tip x, y, true tip x, y [mm] (see
+    :func:`origami_lab.viewer.plot.plot_layout`)."""
+    mm = [h[k] * 1e3 for k in ("lengths", "target", "true_lengths")]
+    mm += [h["tip"][:, :2] * 1e3, h["true_tip"][:, :2] * 1e3]
+    return np.column_stack([h["t"], *mm])
 
 
 class _KernelLoop:

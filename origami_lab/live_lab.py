@@ -1,0 +1,642 @@
+"""The live lab (notebook 06) without widgets: a rig, targets, reachability, the control step.
+
+::
+
+    from origami_lab.live_lab import LiveLab
+
+    with LiveLab() as lab:                         # the mock's calibration, the paper's geometry
+        lab.connect("mock://?seed=1&speed=max")
+        lab.start()                                # stream; nothing moves until a target
+        lab.why_not(np.radians(30), np.radians(90), 0.0)   # "Out of reach: … needs tendon 2 …"
+        lab.set_config(np.radians(20), np.radians(90), -15e-3)  # or lab.set_target(lengths)
+        for _ in range(100):
+            lab.step()                             # read → reconstruct → control
+        lab.stop()                                 # motors off, stream off
+
+The loop closes on the *proprioceptive estimate*, as the paper's conclusion asks: a target
+is tendon lengths [m] (or a bend, through inverse kinematics, when every tendon stays in
+its travel), and each :meth:`LiveLab.step` reconstructs what the rig sent
+(:mod:`origami_lab.reconstruction`) and lets the
+:class:`~origami_lab.experiments.TendonController` set the motors, at most once per
+``command_interval`` of the board's clock (:class:`RateLimiter`). Each command lapses a
+few intervals later unless a later step renews it, so a loop that stops leaves no motor
+running. The plant's truth (:meth:`Rig.truth <origami_lab.rig.Rig.truth>`, simulated rigs
+only) is read for the history and the ghost, never to control.
+
+:class:`~origami_lab.widgets.LabPanel` is a widget layout over one ``LiveLab``: its
+sliders call :meth:`~LiveLab.set_target` and :meth:`~LiveLab.set_config`, its buttons
+:meth:`~LiveLab.connect`, :meth:`~LiveLab.start`, :meth:`~LiveLab.stop`; it draws what
+:meth:`~LiveLab.step` returns. Everything here runs and is tested without ipywidgets.
+
+Also here: :func:`reach_interval` (the ΔL that keeps a bend within the tendons' travel),
+:func:`out_of_reach` (why a configuration cannot be reached, in words) and
+:func:`mock_calibration` (the mock's length maps, the paper's way).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from collections import deque
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from origami_lab import experiments, kinematics
+from origami_lab.calibration import TendonMaps
+from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.reconstruction import Estimator, StreamingReconstructor, Trajectory
+from origami_lab.rig import RigDisconnected, RigError, RigTimeout, open_rig
+from origami_lab.rig.driver import HOLD_S
+
+_SLACK = 1e-12  # [m] a ΔL this close to the reach interval's edge still counts as inside
+
+
+class RateLimiter:
+    """Lets an action through at most once per ``interval`` [s] of a clock.
+
+    ``ready(now)`` is True, and remembers ``now``, when ``interval`` has passed since the
+    last time it was True (or never was). A clock that goes back (a board that reset)
+    starts the count again.
+    """
+
+    def __init__(self, interval: float) -> None:
+        if not interval >= 0:
+            raise ValueError(f"interval must be >= 0 s, got {interval!r}")
+        self.interval = float(interval)
+        self._last: float | None = None
+
+    def ready(self, now: float) -> bool:
+        """True if an action may happen at time ``now`` [s] (and it then counts as done)."""
+        if self._last is None or now < self._last or now - self._last >= self.interval:
+            self._last = float(now)
+            return True
+        return False
+
+    def reset(self) -> None:
+        """Forget the last action: the next :meth:`ready` is True."""
+        self._last = None
+
+
+# ------------------------------------------------------------------------ reachability
+
+
+def reach_interval(theta: float, phi: float, geometry: ManipulatorGeometry) -> tuple[float, float]:
+    """The range of ΔL [m] that keeps every tendon within its travel at bend (θ, φ).
+
+    A tendon only pulls: its length stays in [rest − stroke, rest]. With
+    ``l_i = L_rest + ΔL − d·θ·cos(β_i − φ)`` that needs
+    ``−stroke + d·θ·max_i cos(β_i − φ) ≤ ΔL ≤ d·θ·min_i cos(β_i − φ)``: any bend needs the
+    tube shortened (the tendon on the outside of the bend would otherwise be longer than
+    at rest). Empty (lo > hi) when the bend is out of reach at any ΔL.
+
+    Parameters
+    ----------
+    theta, phi : float
+        Bending angle and direction [rad].
+    geometry : ManipulatorGeometry
+        d, tendon angles, rest length and stroke.
+
+    Returns
+    -------
+    (lo, hi) : floats [m]
+    """
+    c = np.cos(np.asarray(geometry.tendon_angles) - phi)
+    dt = geometry.d * theta
+    return float(-geometry.stroke + dt * c.max()), float(dt * c.min())
+
+
+def out_of_reach(theta: float, phi: float, delta_L: float, geometry: ManipulatorGeometry):
+    """Why the configuration (θ, φ [rad], ΔL [m]) cannot be reached, in words; None if it can.
+
+    The reason names the tendon that would leave its travel, the length it would need
+    and what would be reachable instead (the ΔL range of :func:`reach_interval`, or
+    "bend less" when no ΔL reaches the bend).
+    """
+    g = geometry
+    lo, hi = reach_interval(theta, phi, g)
+    if lo - _SLACK <= delta_L <= hi + _SLACK:
+        return None
+    cfg = kinematics.Config(g.rest_length + delta_L, phi, theta)
+    where = f"θ = {np.degrees(theta):.1f}°, φ = {np.degrees(phi):.0f}°"
+    lengths = kinematics.config_to_tendons(cfg, g)
+    i = int(np.argmax(np.maximum(lengths - g.rest_length, g.min_tendon_length - lengths)))
+    if lengths[i] > g.rest_length:
+        side = f"longer than its rest length {g.rest_length * 1e3:.1f} mm: tendons only pull"
+    else:
+        side = f"shorter than its travel allows, {g.min_tendon_length * 1e3:.1f} mm"
+    if lo > hi:
+        fix = "no ΔL reaches this bend: bend less"
+    else:
+        fix = f"ΔL must be between {lo * 1e3:.1f} and {hi * 1e3:.1f} mm"
+    return (
+        f"Out of reach: {where} at ΔL = {delta_L * 1e3:.1f} mm needs tendon {i + 1} at "
+        f"{lengths[i] * 1e3:.1f} mm, {side}; {fix}. Nothing sent."
+    )
+
+
+# ------------------------------------------------------------------------- calibration
+
+
+def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3) -> TendonMaps:
+    """Resistance → length maps of the mock's tendons, made the paper's way.
+
+    Pulls each tendon of ``mock://?seed=SEED&tendons=N&speed=max`` through its range while
+    the simulated video tracker follows markers along its edge, then fits the maps
+    (:func:`~origami_lab.experiments.calibrate_on_mock`); a fraction of a second per tendon.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        A JSON file of maps (:meth:`TendonMaps.save`): loaded if it exists, else written
+        after the fit.
+    seed : int
+        The mock's seed (the threads are the same for every seed; noise differs).
+    tendons : int
+        Tendons of the mock (``mock://?tendons=``), evenly spaced from +y.
+    """
+    if path is not None and Path(path).exists():
+        return TendonMaps.load(path)
+    url = f"mock://?seed={int(seed)}&speed=max"
+    if tendons != 3:
+        url += f"&tendons={int(tendons)}"
+    with open_rig(url) as r:
+        maps, _, _ = experiments.calibrate_on_mock(r, r.chain, seed=seed)
+    if path is not None:
+        maps.save(path)
+    return maps
+
+
+# ----------------------------------------------------------------------------- the lab
+
+
+class Tick(NamedTuple):
+    """What one :meth:`LiveLab.step` read and did."""
+
+    part: Trajectory
+    """The block reconstructed; ``part.lengths[-1]`` is the newest estimate [m]."""
+    block: np.ndarray
+    """The samples read (``Rig.read()`` rows)."""
+    truth: object
+    """The plant's state now (:class:`~origami_lab.rig.truth.Truth`: ``lengths`` (n,),
+    ``config``, ``tip`` (3,)), or None off a simulated rig. For scoring and ghosts only."""
+    duties: np.ndarray | None
+    """Duties sent this tick, (n,) in [−1, 1]; None when no command went out."""
+
+
+class LiveLab:
+    """A rig, a target and the closed loop on the estimate, with no widgets.
+
+    Parameters
+    ----------
+    rig : origami_lab.rig.Rig, optional
+        An open rig to use; else :meth:`connect` one.
+    geometry : ManipulatorGeometry, optional
+        Default ``ManipulatorGeometry()``; the number of tendons follows from it.
+    maps : TendonMaps, optional
+        The rig's calibration (notebook 03, :meth:`TendonMaps.load`). Default: the mock's,
+        :func:`mock_calibration`. A real board needs its own.
+    chain : ReadoutChain, optional
+        Counts → ohms. Default: the rig's, built from its HELLO (:attr:`Rig.chain
+        <origami_lab.rig.Rig.chain>`), taken at each :meth:`connect`.
+    estimator : Estimator, optional
+        Instead of ``maps``/``chain``/``geometry``: the whole estimator. Its ``fs_hz`` is
+        the stream rate.
+    controller : TendonController, optional
+        Default ``TendonController()``.
+    rate_hz : int
+        Sample rate asked of the rig [Hz] (when no ``estimator`` is given).
+    command_interval : float
+        Shortest time between two motor commands [s] of the rig's clock (board time, so
+        a ``speed=max`` mock is limited in its own time).
+    history_window : float
+        Board time kept by :meth:`history` [s].
+    connect_timeout : float
+        How long :meth:`connect` waits for the board's HELLO [s].
+    on_message : callable, optional
+        Called as ``on_message(text, level)`` with each new :attr:`message` (level one of
+        ``"info"``, ``"ok"``, ``"warn"``, ``"error"``), from whichever thread changed it.
+    on_state : callable, optional
+        Called with no argument when the rig or streaming changed (connected,
+        disconnected, started, stopped, lost).
+
+    Attributes
+    ----------
+    n_tendons : int
+        Tendons (and motors), from the geometry.
+    rig : Rig or None
+    streaming : bool
+    target : ndarray (n_tendons,) or None
+        Target tendon lengths [m]; None leaves the motors off.
+    estimate : Trajectory or None
+        The last block reconstructed.
+    duties : ndarray (n_tendons,)
+        The last duties sent (zeros when stopped).
+    message, level : str
+        What the lab did last, or why it did not (``level`` as for ``on_message``).
+    n_steps : int
+        Steps that read samples.
+    lock : threading.RLock
+        Held by every method that touches the rig; hold it to act on a consistent state.
+    """
+
+    def __init__(
+        self,
+        rig=None,
+        *,
+        geometry: ManipulatorGeometry | None = None,
+        maps: TendonMaps | None = None,
+        chain=None,
+        estimator: Estimator | None = None,
+        controller: experiments.TendonController | None = None,
+        rate_hz: int = 50,
+        command_interval: float = 0.05,
+        history_window: float = 20.0,
+        connect_timeout: float = 3.0,
+        on_message=None,
+        on_state=None,
+    ) -> None:
+        self._on_message = on_message
+        self._on_state = on_state
+        self._chain_from_rig = estimator is None and chain is None
+        if estimator is None:
+            g = ManipulatorGeometry() if geometry is None else geometry
+            self.default_maps = maps is None
+            maps = mock_calibration(tendons=g.n_tendons) if maps is None else maps
+            if chain is None:
+                from origami_lab.bridge import paper_chain
+
+                chain = paper_chain()  # until a rig declares its own
+            estimator = Estimator(chain, maps, g, fs_hz=float(rate_hz))
+        else:
+            self.default_maps = False
+        if estimator.fs_hz != int(estimator.fs_hz):
+            raise ValueError(
+                f"the estimator's fs_hz must be a whole number of Hz (the rig streams at whole "
+                f"rates), got {estimator.fs_hz!r}"
+            )
+        if not history_window > 0:
+            raise ValueError(f"history_window must be positive, got {history_window!r} s")
+        self.estimator = estimator
+        self.geometry = estimator.geometry
+        self.n_tendons = self.geometry.n_tendons
+        self.controller = experiments.TendonController() if controller is None else controller
+        self.rate_hz = estimator.fs_hz
+        self.connect_timeout = float(connect_timeout)
+        self.history_window = float(history_window)
+
+        self.lock = threading.RLock()
+        self.rig = None
+        self.streaming = False
+        self.target: np.ndarray | None = None
+        self.estimate: Trajectory | None = None
+        self.duties = np.zeros(self.n_tendons)
+        self.message = ""
+        self.level = "info"
+        self.n_steps = 0
+        self._live = StreamingReconstructor(estimator)
+        self._limiter = RateLimiter(command_interval)
+        self._history: deque = deque(maxlen=20_000)
+        if rig is not None:
+            self.adopt(rig)
+
+    # ---------------------------------------------------------------------- messages
+
+    def say(self, text: str, level: str = "info") -> None:
+        """Set :attr:`message` and :attr:`level`, and tell ``on_message``."""
+        self.message, self.level = text, level
+        if self._on_message is not None:
+            self._on_message(text, level)
+
+    def _changed(self) -> None:
+        if self._on_state is not None:
+            self._on_state()
+
+    @property
+    def command_interval(self) -> float:
+        """Shortest time between two motor commands [s] of the rig's clock."""
+        return self._limiter.interval
+
+    # ---------------------------------------------------------------------- the rig
+
+    def connect(self, url: str) -> bool:
+        """Open the rig at ``url``; True on success.
+
+        A board that does not answer, a port that cannot be opened, a firmware that
+        speaks another protocol or a board with another number of tendons leaves the lab
+        disconnected with the reason in :attr:`message`.
+        """
+        if self.rig is not None:
+            self.disconnect()
+        self.say(f"connecting to {url} …")
+        try:
+            rig = open_rig(url, timeout=self.connect_timeout)
+        except RigTimeout as e:
+            self.say(f"No answer from {url}: {e}", "error")
+            return False
+        except RigError as e:
+            self.say(f"Could not connect to {url}: {e}", "error")
+            return False
+        return self.adopt(rig)
+
+    def adopt(self, rig) -> bool:
+        """Use an open rig (the lab closes it at :meth:`disconnect`); True if it fits.
+
+        A rig whose HELLO declares another number of channels than the geometry's tendons
+        is closed again, with the reason in :attr:`message`.
+        """
+        n = getattr(rig, "n_channels", self.n_tendons)
+        if n != self.n_tendons:
+            rig.close()
+            self.say(
+                f"Could not use {rig.port}: the board has {n} channels but the geometry "
+                f"{self.n_tendons} tendons; pass geometry=ManipulatorGeometry("
+                f"tendon_angles=even_tendon_angles({n})) and maps for {n} tendons",
+                "error",
+            )
+            self._changed()
+            return False
+        with self.lock:
+            self.rig = rig
+            self.streaming = False
+            self.target = None
+            self.duties = np.zeros(self.n_tendons)
+            if self._chain_from_rig and getattr(rig, "chain", None) is not None:
+                self.estimator = dataclasses.replace(self.estimator, chain=rig.chain)
+                self._live = StreamingReconstructor(self.estimator)
+            self._limiter.reset()
+            self._history.clear()
+        h = rig.hello
+        text = (
+            f"Connected to {rig.port}: {h['firmware']} "
+            f"{'.'.join(map(str, h['fw_version']))}. Press Start streaming."
+        )
+        level = "ok"
+        if self.default_maps and rig.truth_source is None:
+            text += (
+                " This panel uses the mock's calibration: pass maps=TendonMaps.load(…) "
+                "with your rig's (notebook 03)."
+            )
+            level = "warn"
+        self.say(text, level)
+        self._changed()
+        return True
+
+    def disconnect(self) -> None:
+        """Stop the motors and the stream, close the rig (and its recording)."""
+        with self.lock:
+            rig, self.rig = self.rig, None
+            self.streaming = False
+            self.duties = np.zeros(self.n_tendons)
+            if rig is not None:
+                try:
+                    rig.stop()
+                except RigError:
+                    pass
+                rig.close()
+        if rig is not None:
+            self.say(f"Disconnected from {rig.port}: motors stopped.")
+        self._changed()
+
+    def _lost(self, err: Exception) -> None:
+        """The rig went away mid-stream (called under the lock)."""
+        rig, self.rig = self.rig, None
+        self.streaming = False
+        if rig is not None:
+            rig.close()
+        self.say(f"Lost the rig: {err}. Check the cable, then Connect again.", "error")
+        self._changed()
+
+    def start(self) -> bool:
+        """Ask the rig for samples at ``rate_hz``; True if it streams.
+
+        A new stream starts a new estimate and a new :meth:`history`; nothing moves
+        until a target is set and :meth:`step` runs.
+        """
+        with self.lock:
+            if self.rig is None:
+                self.say("Connect a rig first.", "warn")
+                return False
+            self._live.reset()
+            self._history.clear()
+            try:
+                self.rig.read()  # drop what is left of an earlier stream
+                self.rig.start_stream(int(self.rate_hz))
+            except RigDisconnected as e:
+                self._lost(e)
+                return False
+            except ValueError as e:
+                self.say(f"Cannot stream: {e}", "error")
+                return False
+            self.streaming = True
+        self.say("Streaming: move a slider to set a target.", "ok")
+        self._changed()
+        return True
+
+    def stop(self) -> None:
+        """Stop the motors (no estimate, no control) and the stream; keep the rig."""
+        with self.lock:
+            if self.rig is not None and self.streaming:
+                try:
+                    self.rig.stop()
+                    self.rig.stop_stream()
+                except RigDisconnected as e:
+                    self._lost(e)
+                    return
+                self.say("Stream stopped; motors off.")
+            self.streaming = False
+            self.duties = np.zeros(self.n_tendons)
+        self._changed()
+
+    def stop_motors(self) -> None:
+        """Forget the target and stop every motor now (the stream goes on)."""
+        with self.lock:
+            self.target = None
+            self.duties = np.zeros(self.n_tendons)
+            if self.rig is not None:
+                try:
+                    self.rig.stop()
+                except RigDisconnected as e:
+                    self._lost(e)
+                    return
+        self.say("Motors stopped; move a slider to set a new target.")
+
+    # ---------------------------------------------------------------------- targets
+
+    def set_target(self, lengths) -> None:
+        """Target tendon lengths [m] (n_tendons,), each within [rest − stroke, rest].
+
+        Raises
+        ------
+        ValueError
+            Not ``n_tendons`` lengths, or one outside the travel; the target is unchanged.
+        """
+        lengths = np.asarray(lengths, dtype=float)
+        g = self.geometry
+        if (
+            lengths.shape != (self.n_tendons,)
+            or ((lengths < g.min_tendon_length - 1e-9) | (lengths > g.rest_length + 1e-9)).any()
+        ):
+            raise ValueError(
+                f"target needs {self.n_tendons} tendon lengths in [{g.min_tendon_length:.5f}, "
+                f"{g.rest_length:.5f}] m, got {lengths!r}"
+            )
+        with self.lock:
+            self.target = lengths
+        if self.rig is None:
+            self.say("Target set; connect a rig and start streaming to move it.", "warn")
+        elif not self.streaming:
+            self.say("Target set; start streaming: the loop closes on the estimate.", "warn")
+        else:
+            mm = ", ".join(f"{x * 1e3:.1f}" for x in lengths)
+            self.say(f"Target l = ({mm}) mm.", "ok")
+
+    def why_not(self, theta: float, phi: float, delta_L: float) -> str | None:
+        """Why (θ, φ [rad], ΔL [m]) is out of reach, in words; None when it is reachable."""
+        return out_of_reach(theta, phi, delta_L, self.geometry)
+
+    def reachable(self, theta: float, phi: float, delta_L: float) -> bool:
+        """True when every tendon stays in its travel at (θ, φ [rad], ΔL [m])."""
+        return self.why_not(theta, phi, delta_L) is None
+
+    def lengths_for(self, theta: float, phi: float, delta_L: float) -> np.ndarray:
+        """Tendon lengths [m] (n_tendons,) of (θ, φ [rad], ΔL [m]) by inverse kinematics,
+        within the travel (a reachable configuration's rounding clipped)."""
+        g = self.geometry
+        cfg = kinematics.Config(g.rest_length + delta_L, phi, theta)
+        return np.clip(kinematics.config_to_tendons(cfg, g), g.min_tendon_length, g.rest_length)
+
+    def set_config(self, theta: float, phi: float, delta_L: float) -> bool:
+        """Target the configuration (θ [rad], φ [rad], ΔL [m]) through inverse kinematics.
+
+        Returns False, leaves the target as it was and says why in :attr:`message` when
+        a tendon would leave its travel [rest − stroke, rest].
+        """
+        reason = self.why_not(theta, phi, delta_L)
+        if reason is not None:
+            self.say(reason, "error")
+            return False
+        self.set_target(self.lengths_for(theta, phi, delta_L))
+        return True
+
+    # ----------------------------------------------------------------------- the loop
+
+    def duties_for(self, estimate) -> np.ndarray:
+        """The controller's duties (n_tendons,) for estimated lengths [m]; zeros without a
+        target. Pure: sends nothing."""
+        if self.target is None:
+            return np.zeros(self.n_tendons)
+        return self.controller(estimate, self.target)
+
+    def step(self) -> Tick | None:
+        """One tick: read → reconstruct → control (when a target is set and the limiter
+        allows).
+
+        Returns the :class:`Tick`, or None when not streaming or nothing was read. A rig
+        lost on the way leaves the lab disconnected with the reason in :attr:`message`
+        (the tick then has ``duties`` None). Safe to call from any thread.
+        """
+        with self.lock:
+            if self.rig is None or not self.streaming:
+                return None
+            try:
+                block = self.rig.read()
+            except RigDisconnected as e:
+                self._lost(e)
+                return None
+            if len(block) == 0:
+                return None
+            part = self._live.process(block)
+            self.estimate = part
+            self.n_steps += 1
+            truth = self.rig.truth()
+            duties = None
+            if self.target is not None and self._limiter.ready(float(block["t"][-1])):
+                duties = self.duties_for(part.lengths[-1])
+                try:
+                    # each command lasts a few command intervals: renewed while the loop
+                    # runs, it lapses soon after the loop stops (the kernel is busy)
+                    self.rig.set_motors(duties, hold=max(HOLD_S, 4 * self._limiter.interval))
+                except RigDisconnected as e:
+                    self._lost(e)
+                    return Tick(part, block, truth, None)
+                self.duties = duties
+            self._remember(part, truth)
+        return Tick(part, block, truth, duties)
+
+    def _remember(self, part: Trajectory, truth) -> None:
+        nan_n, nan3 = np.full(self.n_tendons, np.nan), np.full(3, np.nan)
+        row = (
+            part.t[-1],
+            part.lengths[-1],
+            nan_n if self.target is None else self.target,
+            nan_n if truth is None else truth.lengths,
+            part.tip[-1],
+            nan3 if truth is None else truth.tip,
+        )
+        self._history.append(row)
+        t_min = part.t[-1] - self.history_window
+        while self._history and self._history[0][0] < t_min:
+            self._history.popleft()
+
+    def history(self, last: int | None = None) -> dict[str, np.ndarray]:
+        """The last ``history_window`` seconds of steps, one row per step that read samples.
+
+        Keys: ``t`` board time [s] (N,); ``lengths`` the estimate, ``target`` (NaN
+        without one), ``true_lengths`` (NaN off a simulated rig) [m] (N, n_tendons);
+        ``tip`` and ``true_tip`` [m] (N, 3). With ``last``, only the newest ``last`` rows.
+        """
+        keys = ("t", "lengths", "target", "true_lengths", "tip", "true_tip")
+        with self.lock:
+            if last is None:
+                rows = list(self._history)
+            else:
+                rows = [self._history[i] for i in range(-min(int(last), len(self._history)), 0)]
+        if not rows:
+            n = self.n_tendons
+            shapes = {"t": (0,), "tip": (0, 3), "true_tip": (0, 3)}
+            return {k: np.zeros(shapes.get(k, (0, n))) for k in keys}
+        return {k: np.array(col) for k, col in zip(keys, zip(*rows, strict=True), strict=True)}
+
+    # ---------------------------------------------------------------------- recording
+
+    def start_recording(self, path) -> Path | None:
+        """Record everything the rig sends to ``path``; the path, or None (reason in
+        :attr:`message`). The header keeps the calibration, so ``reconstruct`` can read it
+        back."""
+        path = Path(path)
+        with self.lock:
+            if self.rig is None:
+                self.say("Connect a rig first.", "warn")
+                return None
+            cal = {"maps": [m.to_dict() for m in self.estimator.maps.maps]}
+            try:
+                self.rig.record(path, calibration=cal)
+            except OSError as e:
+                self.say(f"Cannot record to {path}: {e}", "error")
+                return None
+        self.say(f"Recording to {path}.", "ok")
+        return path
+
+    def stop_recording(self) -> None:
+        """Close the recording, if any."""
+        with self.lock:
+            if self.rig is not None:
+                self.rig.stop_recording()
+
+    # ------------------------------------------------------------------------ closing
+
+    def close(self) -> None:
+        """Same as :meth:`disconnect`."""
+        self.disconnect()
+
+    def __enter__(self) -> LiveLab:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        where = self.rig.port if self.rig is not None else "no rig"
+        return f"<LiveLab {where}{', streaming' if self.streaming else ''}>"
