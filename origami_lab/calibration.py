@@ -1012,10 +1012,16 @@ class Repeatability:
         deviation : bool
             Draw each cycle minus the mean cycle (in mΩ, or mm with a map), which shows
             the spread at the same phase.
+
+        Returns
+        -------
+        matplotlib Figure
+            The figure of ``ax``, or a new one (the kit's convention, :mod:`origami_lab.plots`).
         """
         import matplotlib.pyplot as plt
 
-        ax = plt.gca() if ax is None else ax
+        if ax is None:
+            _, ax = plt.subplots()
         if length_map is None:
             y, scale, label = self.cycles, 1.0, "R [Ω]"
         else:
@@ -1037,7 +1043,7 @@ class Repeatability:
         ax.plot(pct, scale * mean, color="tab:red", lw=1.5, label=f"mean of {self.n_cycles} cycles")
         ax.set(xlabel="phase in cycle [%]", ylabel=label)
         ax.legend(loc="best")
-        return ax
+        return ax.figure
 
 
 def repeatability(r, t=None, period: float | None = None, n_phase: int = 100) -> Repeatability:

@@ -1,4 +1,23 @@
-"""Matplotlib drawings shared by the notebooks (mm and degrees on the axes)."""
+"""Matplotlib drawings shared by the notebooks (mm and degrees on the axes), and the kit's
+one plotting convention.
+
+**Every plot returns the matplotlib Figure it drew on.** A drawing of one panel takes
+``ax=`` (draw into a student's own layout; the figure of that axes is returned), a drawing
+of several panels takes ``fig=`` (a Figure or SubFigure to fill, returned); without them it
+makes a new figure. A Figure is what every result can return, whether it has one panel
+(:meth:`YoshimuraPattern.plot <origami_lab.fabrication.YoshimuraPattern.plot>`,
+:func:`~origami_lab.mocap.plot_paths`) or four (:meth:`Trajectory.plot
+<origami_lab.reconstruction.Trajectory.plot>`, Fig. 5B's
+:func:`~origami_lab.mocap.plot_path_vs_take`); it is what a notebook shows and what a
+report saves (``plot(...).savefig(path)``); its panels are ``fig.axes``. In a notebook,
+end the cell with ``plt.show()`` (a Figure as the cell's last value is shown twice).
+Only :func:`tendon_legend`, which annotates a drawing rather than drawing a result,
+returns its Legend (as matplotlib's ``legend``). ``tests/test_plots.py`` checks every
+public plot of the library against this.
+
+The tendons are drawn in :data:`TENDON_COLOURS` (:func:`tendon_colour` for tendon i of
+any count).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +27,13 @@ from origami_lab import kinematics
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.kinematics import tendon_paths
 
-TENDON_COLOURS = ("tab:red", "tab:green", "tab:blue")
+TENDON_COLOURS = ("tab:red", "tab:green", "tab:blue", "tab:purple", "tab:brown", "tab:olive")
+"""The tendons' colours in every figure (and in the live plot), tendon 1 first."""
+
+
+def tendon_colour(i: int) -> str:
+    """The colour of tendon ``i + 1`` (0-based ``i``), for any number of tendons."""
+    return TENDON_COLOURS[i % len(TENDON_COLOURS)]
 
 
 def draw_manipulator(
@@ -18,8 +43,11 @@ def draw_manipulator(
     *,
     alpha: float = 1.0,
     label: str | None = None,
-) -> None:
-    """Draw the backbone, its link discs and the three tendons on a 3D axis, in mm."""
+):
+    """Draw the backbone, its link discs and the tendons on a 3D axis, in mm.
+
+    Returns the axis's matplotlib Figure (the kit's convention, see the module).
+    """
     g = ManipulatorGeometry() if geometry is None else geometry
     frames = kinematics.backbone(cfg, g.n_links)
     mm = 1e3
@@ -31,7 +59,7 @@ def draw_manipulator(
         ax.plot(*((f @ circle)[:3] * mm), color="0.6", lw=0.8, alpha=alpha)
     paths = tendon_paths(cfg, g) * mm
     for t in range(g.n_tendons):
-        ax.plot(*paths[:, t].T, color=TENDON_COLOURS[t % len(TENDON_COLOURS)], lw=1.5, alpha=alpha)
+        ax.plot(*paths[:, t].T, color=tendon_colour(t), lw=1.5, alpha=alpha)
     ax.scatter(*spine[-1], color="k", s=20, alpha=alpha)
     reach = (g.rest_length + g.d) * mm
     ax.set(
@@ -43,6 +71,7 @@ def draw_manipulator(
         zlabel="z [mm]",
     )
     ax.set_box_aspect((1, 1, 2))
+    return ax.figure
 
 
 def tendon_legend(where, geometry: ManipulatorGeometry | None = None, **kwargs):
@@ -55,7 +84,7 @@ def tendon_legend(where, geometry: ManipulatorGeometry | None = None, **kwargs):
     import matplotlib.lines as mlines
 
     g = ManipulatorGeometry() if geometry is None else geometry
-    handles = [mlines.Line2D([], [], color=c, lw=2) for c in TENDON_COLOURS]
+    handles = [mlines.Line2D([], [], color=tendon_colour(i), lw=2) for i in range(g.n_tendons)]
     labels = [
         f"tendon {i + 1} ({np.degrees(beta) % 360:.0f}°)" for i, beta in enumerate(g.tendon_angles)
     ]

@@ -119,22 +119,28 @@ class Trajectory:
         Parameters
         ----------
         truth : dict, optional
-            ``{"t": (M,), "lengths": (M, 3) m, "tip": (M, 3) m}`` drawn dashed beside
+            ``{"t": (M,), "lengths": (M, n) m, "tip": (M, 3) m}`` drawn dashed beside
             the estimate (the plant's truth or registered motion capture).
-        fig : matplotlib Figure, optional
+        fig : matplotlib Figure or SubFigure, optional
             Where to draw; a new 10 × 7 in figure by default.
         t0 : float
             Board time [s] shown as 0 on the time axes (e.g. the start of a protocol).
+
+        Returns
+        -------
+        matplotlib Figure
+            ``fig``, its four panels in ``fig.axes`` (see :mod:`origami_lab.plots`).
         """
         import matplotlib.pyplot as plt
 
-        from origami_lab.plots import TENDON_COLOURS
+        from origami_lab.plots import tendon_colour
 
         fig = fig or plt.figure(figsize=(10, 7), layout="constrained")
         axes = fig.subplots(2, 2)
         ax_r, ax_l, ax_c, ax_p = axes.flat
         t = self.t - t0
-        for i, colour in enumerate(TENDON_COLOURS):
+        for i in range(self.lengths.shape[-1]):
+            colour = tendon_colour(i)
             ax_r.plot(t, self.ohms[:, i], color=colour, alpha=0.3, lw=0.6)
             ax_r.plot(t, self.ohms_filtered[:, i], color=colour, label=f"tendon {i + 1}")
             ax_l.plot(t, self.lengths[:, i] * 1e3, color=colour, label=f"tendon {i + 1}")

@@ -540,7 +540,7 @@ def test_plot_paths_draws_in_millimetres(plane):
 
     t = np.linspace(0, 2 * np.pi, 50)
     path = np.stack([0.02 * np.cos(t), 0.02 * np.sin(t), 0.17 + 0 * t], -1)
-    ax = mocap.plot_paths({"estimate": path, "mocap": path + 0.001}, plane=plane)
+    ax = mocap.plot_paths({"estimate": path, "mocap": path + 0.001}, plane=plane).axes[0]
     try:
         line = ax.get_lines()[0]
         np.testing.assert_allclose(line.get_xdata(), path[:, 0] * 1e3)

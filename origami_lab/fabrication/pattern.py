@@ -535,7 +535,10 @@ class YoshimuraPattern:
         return export.to_dxf(self, path)
 
     def plot(self, ax=None):
-        """Draw the sheet as the laser sees it (mm) on a matplotlib axes; returns the axes."""
+        """Draw the sheet as the laser sees it (mm) on ``ax`` (a new figure by default).
+
+        Returns the matplotlib Figure (the kit's convention, :mod:`origami_lab.plots`).
+        """
         return plotting.plot(self, ax)
 
 

@@ -56,4 +56,4 @@ def plot(pat: YoshimuraPattern, ax=None):
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(f"{pat.n_units} units on {pat.sheet}: red cut, black mountain, dashed valley")
-    return ax
+    return ax.figure

@@ -21,7 +21,10 @@ the three steps a comparison needs:
    Motive's frame is Y-up; the kit's base frame is Z-up. :data:`Y_UP_TO_Z_UP` turns one
    into the other; the remaining yaw and offset are what :func:`register` finds.
 
-Then :func:`path_errors` (RMSE, max, per axis) and :func:`plot_paths` (mm on the axes).
+Then :func:`compare_with_take` does all three against a reconstructed tip path and
+:func:`path_errors` scores it (RMSE, max, per axis). The figures, each returning its
+matplotlib Figure: :func:`plot_paths` (mm on the axes), :func:`plot_tracked_length`
+(Fig. 5A) and :func:`plot_path_vs_take` (Fig. 5B).
 
 Motive CSV layout (as read and as written)
 ------------------------------------------
@@ -43,7 +46,8 @@ Modules
 - :mod:`~origami_lab.mocap.motive`: OptiTrack Motive CSV read and write, the take's data objects.
 - :mod:`~origami_lab.mocap.tracker`: Tracker data exports, read and write.
 - :mod:`~origami_lab.mocap.align`: time alignment and Kabsch / Umeyama registration.
-- :mod:`~origami_lab.mocap.compare`: error metrics, path plots, take-against-estimate comparison.
+- :mod:`~origami_lab.mocap.compare`: error metrics, take-against-estimate comparison, and
+  the figures of both (paths, Fig. 5A, Fig. 5B).
 
 Every name below is importable from ``origami_lab.mocap`` itself.
 """
@@ -55,7 +59,9 @@ from origami_lab.mocap.compare import (
     compare_with_take,
     frame_from_body,
     path_errors,
+    plot_path_vs_take,
     plot_paths,
+    plot_tracked_length,
 )
 from origami_lab.mocap.motive import (
     LENGTH_UNITS,
@@ -80,7 +86,9 @@ __all__ = [
     "compare_with_take",
     "frame_from_body",
     "path_errors",
+    "plot_path_vs_take",
     "plot_paths",
+    "plot_tracked_length",
     "read_motive_csv",
     "read_tracker",
     "register",

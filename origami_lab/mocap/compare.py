@@ -1,8 +1,13 @@
-"""Scoring: :func:`path_errors`, :func:`plot_paths` and :func:`compare_with_take`.
+"""Scoring and its figures: :func:`path_errors`, :func:`compare_with_take`, and the plots.
 
 A Motive take is aligned (:func:`~origami_lab.mocap.align.align_time`), put in the kit's
 base frame (:func:`frame_from_body` or :func:`~origami_lab.mocap.align.register`) and
 scored against a reconstructed tip path.
+
+The plots, each returning its matplotlib Figure (:mod:`origami_lab.plots`):
+:func:`plot_paths` (paths in 3D or on a plane), :func:`plot_tracked_length` (Fig. 5A: one
+tendon's length from resistance against the video's) and :func:`plot_path_vs_take`
+(Fig. 5B: the run and the tip path against motion capture).
 """
 
 from __future__ import annotations
@@ -105,7 +110,8 @@ def plot_paths(paths: Mapping[str, np.ndarray], *, ax=None, plane: str | None = 
 
     Returns
     -------
-    matplotlib Axes
+    matplotlib Figure
+        The figure of ``ax`` (the kit's convention, :mod:`origami_lab.plots`).
     """
     import matplotlib.pyplot as plt
 
@@ -128,7 +134,118 @@ def plot_paths(paths: Mapping[str, np.ndarray], *, ax=None, plane: str | None = 
     else:
         ax.set_aspect("equal", adjustable="datalim")
     ax.legend()
-    return ax
+    return ax.figure
+
+
+def plot_tracked_length(traj, tendon: int, t_tracked, l_tracked, *, t0: float = 0.0, fig=None):
+    """Fig. 5A: one tendon's resistance, and its length from resistance against the video's.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The reconstruction (:func:`origami_lab.reconstruction.reconstruct`).
+    tendon : int
+        1 … n.
+    t_tracked, l_tracked : (M,) arrays
+        The video's times [s] (the board's clock) and tracked lengths [m]
+        (:func:`origami_lab.experiments.tracked_lengths`).
+    t0 : float
+        Board time [s] shown as 0 (the start of the protocol).
+    fig : matplotlib Figure or SubFigure, optional
+        Where to draw two panels side by side; a new 11 × 3.8 in figure by default.
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    import matplotlib.pyplot as plt
+
+    from origami_lab.plots import tendon_colour
+
+    i = _tendon_index(tendon, traj.lengths.shape[-1])
+    fig = fig or plt.figure(figsize=(11, 3.8), layout="constrained")
+    ax_r, ax_l = fig.subplots(1, 2)
+    t, colour, k = traj.t - t0, tendon_colour(i), i + 1
+    ax_r.plot(t, traj.ohms[:, i], color=colour, lw=0.5, alpha=0.4, label="raw")
+    ax_r.plot(t, traj.ohms_filtered[:, i], color=colour, label="filtered")
+    ax_r.set(xlabel="time [s]", ylabel=f"R{k} [Ω]", title=f"measured resistance, tendon {k}")
+    ax_r.legend()
+    # the two curves nearly coincide: the reference wide and pale, the estimate on top of it
+    t_ref = np.asarray(t_tracked, dtype=float) - t0
+    ax_l.plot(t_ref, np.asarray(l_tracked) * 1e3, color="0.6", lw=3.5, label="tracked (video)")
+    ax_l.plot(t, traj.lengths[:, i] * 1e3, color=colour, ls=(0, (4, 2)), lw=1.2,
+              label="reconstructed (resistance)")  # fmt: skip
+    ax_l.set(xlabel="time [s]", ylabel=f"l{k} [mm]", title="tracked vs reconstructed length",
+             xlim=(t[0], t[-1]))  # fmt: skip
+    ax_l.legend()
+    return fig
+
+
+def plot_path_vs_take(traj, comparison: Comparison, *, motors=None, targets=None,
+                      t0: float = 0.0, fig=None):  # fmt: skip
+    """Fig. 5B: the run over time (left) and the tip path against motion capture (right).
+
+    Left, one row each: the motor duties (with ``motors``), the filtered resistances, the
+    reconstructed lengths (``targets`` dashed). Right: the top view of the reconstructed
+    tip path and of the registered take, over the reconstruction's time.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The reconstruction.
+    comparison : Comparison
+        :func:`compare_with_take` of ``traj.t``, ``traj.tip`` and the take.
+    motors : (N, n) array, optional
+        Duties at ``traj.t`` (the samples' ``"motors"``).
+    targets : (N, n) array, optional
+        Target lengths [m] at ``traj.t`` (``experiments.Run.targets``).
+    t0 : float
+        Board time [s] shown as 0 (the start of the protocol).
+    fig : matplotlib Figure or SubFigure, optional
+        Where to draw; a new 11 × 6.5 in figure by default.
+
+    Returns
+    -------
+    matplotlib Figure
+    """
+    import matplotlib.pyplot as plt
+
+    from origami_lab.plots import tendon_colour
+
+    fig = fig or plt.figure(figsize=(11, 6.5), layout="constrained")
+    rows = 3 if motors is not None else 2
+    grid = fig.add_gridspec(rows, 2)
+    left = [fig.add_subplot(grid[k, 0]) for k in range(rows)]
+    ax_p = fig.add_subplot(grid[:, 1])
+    ax_r, ax_l = left[-2:]
+    t = traj.t - t0
+    for i in range(traj.lengths.shape[-1]):
+        colour = tendon_colour(i)
+        if motors is not None:
+            left[0].plot(t, np.asarray(motors)[:, i], color=colour, lw=0.8)
+        ax_r.plot(t, traj.ohms_filtered[:, i], color=colour)
+        if targets is not None:
+            ax_l.plot(t, np.asarray(targets)[:, i] * 1e3, color=colour, lw=0.8, ls="--")
+        ax_l.plot(t, traj.lengths[:, i] * 1e3, color=colour, label=f"tendon {i + 1}")
+    if motors is not None:
+        left[0].set(ylabel="motor duty", title="controller duty (the loop closes on the estimate)")
+    ax_r.set(ylabel="R [Ω]", title="resistance")
+    dashed = " (dashed: target)" if targets is not None else ""
+    ax_l.set(xlabel="time [s]", ylabel="l [mm]", title=f"reconstructed lengths{dashed}")
+    ax_l.legend(fontsize=8, ncol=3, loc="lower right")
+    during = (comparison.t >= traj.t[0]) & (comparison.t <= traj.t[-1])
+    ax_p.plot(*(comparison.path[during, :2].T * 1e3), color="tab:orange", lw=0.8,
+              label="motion capture (registered)")  # fmt: skip
+    ax_p.plot(*(traj.tip[:, :2].T * 1e3), "k", lw=1.2, label="proprioception")
+    ax_p.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title="end-effector path, top view")
+    ax_p.legend()
+    return fig
+
+
+def _tendon_index(tendon: int, n: int) -> int:
+    if tendon not in range(1, n + 1):
+        raise ValueError(f"tendon must be 1 … {n}, got {tendon!r}")
+    return int(tendon) - 1
 
 
 # ------------------------------------------------------------------------ comparison
