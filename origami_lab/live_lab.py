@@ -29,8 +29,9 @@ sliders call :meth:`~LiveLab.set_target` and :meth:`~LiveLab.set_config`, its bu
 :meth:`~LiveLab.step` returns. Everything here runs and is tested without ipywidgets.
 
 Also here: :func:`reach_interval` (the ΔL that keeps a bend within the tendons' travel),
-:func:`out_of_reach` (why a configuration cannot be reached, in words) and
-:func:`mock_calibration` (the mock's length maps, the paper's way).
+:func:`out_of_reach` (why a configuration cannot be reached, in words),
+:func:`mock_calibration` (the mock's length maps, the paper's way) and
+:func:`plot_history` (a run of the lab after the fact, as a matplotlib Figure).
 """
 
 from __future__ import annotations
@@ -166,6 +167,62 @@ def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3) -> TendonMap
     if path is not None:
         maps.save(path)
     return maps
+
+
+# ------------------------------------------------------------------------------ figure
+
+
+def plot_history(history: dict, geometry: ManipulatorGeometry | None = None, *, fig=None):
+    """A run of the lab after the fact: lengths (estimate, truth, target) and the bend.
+
+    Parameters
+    ----------
+    history : dict
+        :meth:`LiveLab.history` (or ``LabPanel.history()``).
+    geometry : ManipulatorGeometry, optional
+        For the bend of the lengths (eq. (3)); default ``ManipulatorGeometry()``.
+    fig : matplotlib Figure or SubFigure, optional
+        Where to draw two panels; a new 11 × 3.8 in figure by default.
+
+    Returns
+    -------
+    matplotlib Figure
+        Left: each tendon's estimate (solid), truth (dotted, simulated rigs only) and
+        target (dashed) [mm]; right: θ of the estimate, the truth and the target [deg].
+    """
+    import matplotlib.pyplot as plt
+
+    from origami_lab.plots import tendon_colour
+
+    g = ManipulatorGeometry() if geometry is None else geometry
+    fig = fig or plt.figure(figsize=(11, 3.8), layout="constrained")
+    ax_l, ax_c = fig.subplots(1, 2)
+    t = history["t"] - (history["t"][0] if len(history["t"]) else 0.0)
+    for i in range(history["lengths"].shape[-1]):
+        c = tendon_colour(i)
+        ax_l.plot(t, history["lengths"][:, i] * 1e3, color=c, label=f"tendon {i + 1}: estimate")
+        ax_l.plot(t, history["true_lengths"][:, i] * 1e3, ":", color=c)
+        ax_l.plot(t, history["target"][:, i] * 1e3, "--", color=c, lw=1)
+    ax_l.set(
+        xlabel="time [s]",
+        ylabel="length [mm]",
+        title="estimate (solid), truth (dotted), target (dashed)",
+    )
+    ax_l.legend(fontsize=8)
+    styles = {
+        "lengths": ("k", "-", "θ estimate"),
+        "true_lengths": ("tab:orange", ":", "θ truth"),
+        "target": ("gray", "--", "θ target"),
+    }
+    for key, (colour, ls, label) in styles.items():
+        seen = np.isfinite(history[key]).all(axis=-1)  # no truth off a simulated rig
+        if seen.any():
+            theta = np.full(len(t), np.nan)
+            theta[seen] = kinematics.tendons_to_config(history[key][seen], g).theta
+            ax_c.plot(t, np.degrees(theta), ls, color=colour, label=label)
+    ax_c.set(xlabel="time [s]", ylabel="θ [deg]", title="bending angle")
+    ax_c.legend(fontsize=8)
+    return fig
 
 
 # ----------------------------------------------------------------------------- the lab

@@ -123,16 +123,33 @@ def _calls():
     call(where) with None for "make your own", or no None call when ``where`` is required)."""
     from origami_lab import calibration, fabrication, mocap
     from origami_lab.fabrication import plot as fabrication_plot
+    from origami_lab.live_lab import plot_history
 
     traj = _trajectory()
     pattern = fabrication.YoshimuraPattern()
     cycles = 10 + np.sin(np.linspace(0, 2 * np.pi, 50)) + 0.01 * np.arange(4)[:, None]
     rep = calibration.repeatability(cycles)
     truth = {"t": traj.t, "lengths": traj.lengths, "tip": traj.tip}
+    history = {
+        "t": traj.t,
+        "lengths": traj.lengths,
+        "target": np.where(traj.t[:, None] < 1.0, np.nan, traj.lengths[-1]),  # set at 1 s
+        "true_lengths": traj.lengths + 1e-4,
+        "tip": traj.tip,
+        "true_tip": traj.tip,
+    }
     return {
         "origami_lab.calibration:Repeatability.plot": ("ax", lambda w: rep.plot(w)),
         "origami_lab.fabrication.pattern:YoshimuraPattern.plot": ("ax", pattern.plot),
         "origami_lab.fabrication.plot:plot": ("ax", lambda w: fabrication_plot.plot(pattern, w)),
+        "origami_lab.fabrication.pattern:YoshimuraPattern.plot_unit": (
+            "ax3d",
+            lambda w: pattern.plot_unit(ax=w),
+        ),
+        "origami_lab.fabrication.plot:plot_unit": (
+            "ax3d",
+            lambda w: fabrication_plot.plot_unit(pattern, 0.3, w),
+        ),
         "origami_lab.mocap.compare:plot_paths": (
             "ax3d",
             lambda w: mocap.plot_paths({"estimate": traj.tip}, ax=w),
@@ -150,6 +167,10 @@ def _calls():
         "origami_lab.reconstruction:Trajectory.plot": (
             "fig",
             lambda w: traj.plot(truth=truth, fig=w),
+        ),
+        "origami_lab.live_lab:plot_history": (
+            "fig",
+            lambda w: plot_history(history, fig=w),
         ),
         "origami_lab.plots:draw_manipulator": (
             "ax3d!",

@@ -541,6 +541,20 @@ class YoshimuraPattern:
         """
         return plotting.plot(self, ax)
 
+    def plot_unit(self, fold_angle=None, ax=None):
+        """Draw one folded unit (mm), see-through, its tendons red through their holes.
+
+        Parameters
+        ----------
+        fold_angle : float, optional
+            Tilt β of the triangles [rad] (:meth:`unit_mesh`); default the rest state.
+        ax : 3D matplotlib Axes, optional
+            A new figure by default.
+
+        Returns the matplotlib Figure (the kit's convention, :mod:`origami_lab.plots`).
+        """
+        return plotting.plot_unit(self, fold_angle, ax)
+
 
 def _split_at(seg, x_cut):
     """Split a segment ((x0, y0), (x1, y1)) where it crosses x = x_cut."""

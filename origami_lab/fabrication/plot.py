@@ -1,4 +1,6 @@
-"""Drawing the sheet as the laser sees it, on matplotlib axes."""
+"""Drawings of the pattern on matplotlib axes: the sheet as the laser sees it
+(:func:`plot`) and one folded unit with its tendons (:func:`plot_unit`). Each returns its
+matplotlib Figure (the kit's convention, :mod:`origami_lab.plots`)."""
 
 from __future__ import annotations
 
@@ -56,4 +58,23 @@ def plot(pat: YoshimuraPattern, ax=None):
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_title(f"{pat.n_units} units on {pat.sheet}: red cut, black mountain, dashed valley")
+    return ax.figure
+
+
+def plot_unit(pat: YoshimuraPattern, fold_angle=None, ax=None):
+    """Implements :meth:`YoshimuraPattern.plot_unit` (documented there)."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        ax = plt.figure(figsize=(5, 4)).add_subplot(projection="3d")
+    beta = pat.rest_fold_angle if fold_angle is None else fold_angle
+    v, f = pat.unit_mesh(beta)
+    v = v / MM
+    ax.plot_trisurf(
+        v[:, 0], v[:, 1], v[:, 2], triangles=f, color="w", edgecolor="k", linewidth=0.4, alpha=0.55
+    )  # see-through, so that the tendons inside show
+    for x, y in pat.tendon_hole_positions[:, :2] / MM:  # straight up through the holes
+        ax.plot([x, x], [y, y], [0, v[:, 2].max()], color="r", lw=2.5, zorder=10)
+    ax.set_box_aspect(np.ptp(v, axis=0))
+    ax.set(xlabel="x [mm]", ylabel="y [mm]", zlabel="z [mm]", title=f"β = {np.degrees(beta):.0f}°")
     return ax.figure

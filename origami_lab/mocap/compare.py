@@ -173,16 +173,27 @@ def plot_tracked_length(traj, tendon: int, t_tracked, l_tracked, *, t0: float = 
     # the two curves nearly coincide: the reference wide and pale, the estimate on top of it
     t_ref = np.asarray(t_tracked, dtype=float) - t0
     ax_l.plot(t_ref, np.asarray(l_tracked) * 1e3, color="0.6", lw=3.5, label="tracked (video)")
-    ax_l.plot(t, traj.lengths[:, i] * 1e3, color=colour, ls=(0, (4, 2)), lw=1.2,
-              label="reconstructed (resistance)")  # fmt: skip
-    ax_l.set(xlabel="time [s]", ylabel=f"l{k} [mm]", title="tracked vs reconstructed length",
-             xlim=(t[0], t[-1]))  # fmt: skip
+    ax_l.plot(
+        t,
+        traj.lengths[:, i] * 1e3,
+        color=colour,
+        ls=(0, (4, 2)),
+        lw=1.2,
+        label="reconstructed (resistance)",
+    )
+    ax_l.set(
+        xlabel="time [s]",
+        ylabel=f"l{k} [mm]",
+        title="tracked vs reconstructed length",
+        xlim=(t[0], t[-1]),
+    )
     ax_l.legend()
     return fig
 
 
-def plot_path_vs_take(traj, comparison: Comparison, *, motors=None, targets=None,
-                      t0: float = 0.0, fig=None):  # fmt: skip
+def plot_path_vs_take(
+    traj, comparison: Comparison, *, motors=None, targets=None, t0: float = 0.0, fig=None
+):
     """Fig. 5B: the run over time (left) and the tip path against motion capture (right).
 
     Left, one row each: the motor duties (with ``motors``), the filtered resistances, the
@@ -234,8 +245,12 @@ def plot_path_vs_take(traj, comparison: Comparison, *, motors=None, targets=None
     ax_l.set(xlabel="time [s]", ylabel="l [mm]", title=f"reconstructed lengths{dashed}")
     ax_l.legend(fontsize=8, ncol=3, loc="lower right")
     during = (comparison.t >= traj.t[0]) & (comparison.t <= traj.t[-1])
-    ax_p.plot(*(comparison.path[during, :2].T * 1e3), color="tab:orange", lw=0.8,
-              label="motion capture (registered)")  # fmt: skip
+    ax_p.plot(
+        *(comparison.path[during, :2].T * 1e3),
+        color="tab:orange",
+        lw=0.8,
+        label="motion capture (registered)",
+    )
     ax_p.plot(*(traj.tip[:, :2].T * 1e3), "k", lw=1.2, label="proprioception")
     ax_p.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title="end-effector path, top view")
     ax_p.legend()
