@@ -614,3 +614,21 @@ def test_an_estimator_at_a_fractional_rate_is_refused(maps):
     est = Estimator(bridge.paper_chain(), maps, fs_hz=50.5)
     with pytest.raises(ValueError, match=r"whole number of Hz .*, got 50\.5"):
         LabPanel(estimator=est, viewer=False)
+
+
+def test_a_four_tendon_panel_has_a_slider_and_a_readout_per_tendon():
+    from origami_lab.geometry import even_tendon_angles
+
+    g = ManipulatorGeometry(tendon_angles=even_tendon_angles(4))
+    maps4 = mock_calibration(tendons=4)
+    url = "mock://?tendons=4&seed=1&speed=max"
+    with LabPanel(url=url, geometry=g, maps=maps4, viewer=False, readout_interval=0) as panel:
+        assert panel.connect(), panel.message
+        panel.start_streaming(background=False)
+        assert len(panel.tendon_sliders) == 4
+        panel.tendon_sliders[3].value = 135.0
+        np.testing.assert_allclose(panel.target, [G.rest_length] * 3 + [0.135])
+        run(panel, 3.0)
+        assert abs(panel.estimate.lengths[-1][3] - 0.135) < 1.5e-3  # the loop closed
+        assert panel.readouts.value.count("<tr>") == 1 + 4
+        assert panel.history()["lengths"].shape[1] == 4

@@ -45,8 +45,9 @@ Units: SI (m, rad) in the API; the laser files are in millimetres.
 
 The code is split by job: :mod:`.pattern` (the parameters, derived geometry and creases),
 :mod:`.mesh` (the folded surface), :mod:`.nesting` (sheets and placing parts on them),
-:mod:`.export` (SVG, DXF and the laser settings) and :mod:`.plot`; every name is
-re-exported here.
+:mod:`.export` (SVG, DXF and the laser settings) and :mod:`.plot` (the sheet and a folded
+unit as figures: :meth:`YoshimuraPattern.plot`, :meth:`YoshimuraPattern.plot_unit`); every
+name is re-exported here.
 """
 
 from origami_lab.fabrication._units import MM
