@@ -4,14 +4,25 @@
 #   make -C hardware/firmware BAUD=1000000    # the fast link -> build/uno-1000000/
 #   make -C hardware/firmware RATE_MAX_HZ=N   # raise the advertised limit (benchmarks only)
 #   make -C hardware/firmware CHAIN=AMPLIFIED # the readout HELLO declares (PAPER by default)
+#   make -C hardware/firmware BOARD=mega      # Arduino Mega 2560, 6 channels -> build/mega-115200/
 #   make -C hardware/firmware upload MONITOR_PORT=/dev/ttyACM0   (or: origami-lab flash --port ...)
 #
 # Packages: gcc-avr avr-libc arduino-core-avr arduino-mk (avrdude to upload).
 # Build products go to build/ (ignored by git through the repository's `build/` pattern).
 
 BAUD ?= 115200
+# uno (ATmega328P, 3 channels, the default) or mega (ATmega2560, 6 channels); the pins of
+# each are in origami_rig/boards.h.
+BOARD ?= uno
 
+ifeq ($(BOARD),uno)
 BOARD_TAG     = uno
+else ifeq ($(BOARD),mega)
+BOARD_TAG     = mega
+BOARD_SUB     = atmega2560
+else
+$(error BOARD must be uno or mega, got $(BOARD))
+endif
 ARDUINO_DIR  ?= /usr/share/arduino
 ARDMK_DIR    ?= /usr/share/arduino
 AVR_TOOLS_DIR ?= /usr

@@ -1,4 +1,4 @@
-# The simavr harness: make -C hardware/sim   -> build/origami_sim
+# The simavr harness: make -C hardware/sim   -> build/origami_sim (Uno and Mega: --board)
 # Packages: libsimavr-dev libsimavrparts1 (and gcc, make).
 CC      ?= cc
 CFLAGS  ?= -O2 -g -Wall -Wextra
@@ -6,7 +6,7 @@ CFLAGS  ?= -O2 -g -Wall -Wextra
 CPPFLAGS += -I/usr/include/simavr
 LDLIBS  += -lsimavr -lsimavrparts -lpthread -lutil -lm
 
-build/origami_sim: origami_sim.c ../firmware/origami_rig/protocol.h | build
+build/origami_sim: origami_sim.c ../firmware/origami_rig/boards.h | build
 	$(CC) $(CPPFLAGS) $(CFLAGS) $< -o $@ $(LDLIBS)
 
 build:

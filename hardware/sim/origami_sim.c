@@ -1,12 +1,14 @@
-/* origami_sim.c -- the rig's firmware on a simulated ATmega328P (simavr).
+/* origami_sim.c -- the rig's firmware on a simulated ATmega328P or ATmega2560 (simavr).
  *
- * Runs the firmware ELF built by `make -C hardware/firmware` at 16 MHz and wires the
- * simulated chip to the outside world:
+ * Runs the firmware ELF built by `make -C hardware/firmware [BOARD=mega]` at 16 MHz and
+ * wires the simulated chip to the outside world, with the pins of the board's table in
+ * ../firmware/origami_rig/boards.h (--board uno, the default, or mega; n channels:
+ * 3 on the Uno, 6 on the Mega):
  *
  *   UART0      a pseudo-terminal (simavr's uart_pty); the host driver opens it like the
- *              Uno's USB port. Its path is on the `ready` line.
- *   A0..A2     millivolts from the `adc` command (the plant's bridge outputs).
- *   A3..A5     the travel-limit switches, from the `limit` command.
+ *              board's USB port. Its path is on the `ready` line.
+ *   A0..       millivolts from the `adc` command (the plant's bridge outputs).
+ *   limits     the travel-limit switches (Uno A3..A5, Mega A8..A13), from `limit`.
  *   motors     the TB6612FNG inputs (PWM duty measured on the pin, IN1, IN2, STBY),
  *              reported as `motor` / `stby` lines when they change.
  *
@@ -14,8 +16,8 @@
  * messages go to stderr). Times T are board time in microseconds (cycles / 16).
  *
  *   start             run (the harness starts paused with --paused)
- *   adc MV1 MV2 MV3   analog inputs A0, A1, A2 [mV]
- *   limit K 0|1       1 closes limit switch K (1..3), pulling its pin to GND
+ *   adc MV1 .. MVn    analog inputs A0 .. A(n-1) [mV] (fewer: the first ones)
+ *   limit K 0|1       1 closes limit switch K (1..n), pulling its pin to GND
  *   pace F            run at F x wall-clock speed; 0 = as fast as the host allows
  *   sync US           every US microseconds of board time print `sync ...` and wait
  *                     for `go` (lock step with a plant); 0 turns it off
@@ -26,10 +28,10 @@
  *   flash [ADDR N]    print N bytes of flash from byte address ADDR (default: all of it)
  *   quit              (also on end of input)
  *
- *   ready PTY
- *   motor T K DUTY IN1 IN2              K = 1..3, DUTY in [0, 1] measured on the PWM pin
+ *   ready PTY N                         N = the board's channels
+ *   motor T K DUTY IN1 IN2              K = 1..n, DUTY in [0, 1] measured on the PWM pin
  *   stby T LEVEL
- *   state T D1 A1 B1 D2 A2 B2 D3 A3 B3 STBY    (D = duty, A = IN1, B = IN2)
+ *   state T D1 A1 B1 .. Dn An Bn STBY   (D = duty, A = IN1, B = IN2)
  *   sync T ...                          same fields as state
  *   reset T CAUSE                       the chip was reset: external or watchdog
  *   flash ADDR HEX                      the bytes asked for, two hex digits each
@@ -68,14 +70,16 @@
 #include <sim_elf.h>
 #include <sim_hex.h>
 
-/* The channel count of the firmware's protocol.h (the Uno's pins carry three). */
-#include "../firmware/origami_rig/protocol.h"
-#define N_MOTORS ORIGAMI_N_CHANNELS
+/* The boards' pin maps, shared with the sketch. */
+#include "../firmware/origami_rig/boards.h"
+#define MAX_MOTORS ORIGAMI_BOARD_MAX_CHANNELS
 #define SERVICE_HZ 1000      /* commands, pacing and PWM time-outs every 1 ms of board time */
 #define PWM_STALE_S 0.004    /* no edge for this long: the pin holds a constant level */
 #define DUTY_STEP (1.0 / 256) /* one step of the 8-bit PWM */
 
 static avr_t *avr;
+static const origami_board_t *board = &ORIGAMI_BOARD_UNO;
+static int n_motors;         /* the board's channels */
 static FILE *out;            /* the report stream (the original stdout) */
 static uart_pty_t pty;
 static uint32_t vref_mv = 5000;
@@ -95,19 +99,30 @@ static void report(const char *fmt, ...) {
 
 /* ------------------------------------------------------------------ motor pins */
 
-/* One digital pin of the ATmega328P: port letter and bit. */
+/* One digital pin: port letter and bit (boards.h gives its Arduino number too). */
 typedef struct { char port; uint8_t bit; } pin_t;
 
-/* hardware/wiring.md: PWM D3 (OC2B), D5 (OC0B), D6 (OC0A); IN1 D2, D7, D9; IN2 D4, D8, D10. */
-static const pin_t PWM_PIN[N_MOTORS] = {{'D', 3}, {'D', 5}, {'D', 6}};
-static const char PWM_TIMER[N_MOTORS] = {'2', '0', '0'};
-static const uint8_t PWM_COMP[N_MOTORS] = {1, 1, 0};        /* OCnB, OCnB, OCnA */
-static const uint16_t PWM_TCCRA[N_MOTORS] = {0xB0, 0x44, 0x44}; /* TCCR2A, TCCR0A, TCCR0A */
-static const uint8_t PWM_COM1[N_MOTORS] = {1 << 5, 1 << 5, 1 << 7}; /* COMnB1, COMnB1, COMnA1 */
-static const pin_t IN1_PIN[N_MOTORS] = {{'D', 2}, {'D', 7}, {'B', 1}};
-static const pin_t IN2_PIN[N_MOTORS] = {{'D', 4}, {'B', 0}, {'B', 2}};
-static const pin_t STBY_PIN = {'B', 4};                     /* D12 */
-static const pin_t LIMIT_PIN[N_MOTORS] = {{'C', 3}, {'C', 4}, {'C', 5}}; /* A3..A5 */
+static pin_t pin_of(origami_pin_t p) { return (pin_t){p.port, p.bit}; }
+
+/* TCCRnA of timer n in data space (the same on the ATmega328P and the ATmega2560) and
+ * the COMnx1 bit of compare unit x: set, the timer drives the pin; clear, PORT does. */
+static uint16_t tccra_of(char timer) {
+  switch (timer) {
+    case '0': return 0x44;
+    case '1': return 0x80;
+    case '2': return 0xB0;
+    case '3': return 0x90;
+    case '4': return 0xA0;
+    case '5': return 0x120;
+  }
+  return 0;
+}
+static const uint8_t COM1_BIT[3] = {1 << 7, 1 << 5, 1 << 3}; /* COMnA1, COMnB1, COMnC1 */
+
+#define PWM_PIN(k) pin_of(board->ch[k].pwm)
+#define IN1_PIN(k) pin_of(board->ch[k].in1)
+#define IN2_PIN(k) pin_of(board->ch[k].in2)
+#define LIMIT_PIN(k) pin_of(board->ch[k].limit)
 
 typedef struct {
   int level;                  /* the PWM pin now */
@@ -118,7 +133,7 @@ typedef struct {
   int in1, in2;
 } motor_t;
 
-static motor_t motor[N_MOTORS];
+static motor_t motor[MAX_MOTORS];
 static int stby = -1;
 static uint8_t limit_closed;  /* bit k: switch k+1 closed */
 
@@ -170,7 +185,10 @@ static void pwm_constant(int k, int v) {
 }
 
 /* Does the timer drive PWM pin k (COMnx1 set), or the PORT register? */
-static int timer_owns_pin(int k) { return (avr->data[PWM_TCCRA[k]] & PWM_COM1[k]) != 0; }
+static int timer_owns_pin(int k) {
+  const origami_channel_pins_t *c = &board->ch[k];
+  return (avr->data[tccra_of(c->timer)] & COM1_BIT[c->comp]) != 0;
+}
 
 static void on_pwm_timer(struct avr_irq_t *irq, uint32_t value, void *param) {
   (void)irq;
@@ -178,14 +196,14 @@ static void on_pwm_timer(struct avr_irq_t *irq, uint32_t value, void *param) {
   if (timer_owns_pin(k)) pwm_edge(k, value & 1);
 }
 
-/* Every write to PORTB/PORTD (made unfiltered below): analogWrite(pin, 0 or 255)
+/* Every write to a PWM pin's PORT (made unfiltered below): analogWrite(pin, 0 or 255)
  * disconnects the timer, then writes the level into PORT. */
 static void on_port_write(struct avr_irq_t *irq, uint32_t value, void *param) {
   (void)irq;
   char port = (char)(intptr_t)param;
-  for (int k = 0; k < N_MOTORS; k++)
-    if (PWM_PIN[k].port == port && !timer_owns_pin(k))
-      pwm_constant(k, (value >> PWM_PIN[k].bit) & 1);
+  for (int k = 0; k < n_motors; k++)
+    if (PWM_PIN(k).port == port && !timer_owns_pin(k))
+      pwm_constant(k, (value >> PWM_PIN(k).bit) & 1);
 }
 
 static void on_dir(struct avr_irq_t *irq, uint32_t value, void *param) {
@@ -211,7 +229,7 @@ static void on_stby(struct avr_irq_t *irq, uint32_t value, void *param) {
 /* A PWM pin without edges for a while holds its level: duty 0 or 1. */
 static void pwm_timeouts(void) {
   avr_cycle_count_t stale = (avr_cycle_count_t)(PWM_STALE_S * avr->frequency);
-  for (int k = 0; k < N_MOTORS; k++) {
+  for (int k = 0; k < n_motors; k++) {
     motor_t *m = &motor[k];
     if (avr->cycle - m->last_edge > stale) pwm_constant(k, m->level);
   }
@@ -222,30 +240,33 @@ static avr_irq_t *port_irq(pin_t p) {
 }
 
 static void connect_motor_pins(void) {
-  for (int k = 0; k < N_MOTORS; k++) {
+  for (int k = 0; k < n_motors; k++) {
     memset(&motor[k], 0, sizeof motor[k]);
     motor[k].candidate = -1;
-    avr_irq_t *t = avr_io_getirq(avr, AVR_IOCTL_TIMER_GETIRQ(PWM_TIMER[k]),
-                                 TIMER_IRQ_OUT_COMP + PWM_COMP[k]);
+    avr_irq_t *t = avr_io_getirq(avr, AVR_IOCTL_TIMER_GETIRQ(board->ch[k].timer),
+                                 TIMER_IRQ_OUT_COMP + board->ch[k].comp);
     avr_irq_register_notify(t, on_pwm_timer, (void *)(intptr_t)k);
-    avr_irq_register_notify(port_irq(IN1_PIN[k]), on_dir, (void *)(intptr_t)k);
-    avr_irq_register_notify(port_irq(IN2_PIN[k]), on_dir, (void *)(intptr_t)(k | 1 << 8));
+    avr_irq_register_notify(port_irq(IN1_PIN(k)), on_dir, (void *)(intptr_t)k);
+    avr_irq_register_notify(port_irq(IN2_PIN(k)), on_dir, (void *)(intptr_t)(k | 1 << 8));
   }
-  avr_irq_register_notify(port_irq(STBY_PIN), on_stby, NULL);
-  const char ports[] = {'B', 'D'};
-  for (int i = 0; i < 2; i++) {
-    avr_irq_t *w = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(ports[i]), IOPORT_IRQ_REG_PORT);
+  avr_irq_register_notify(port_irq(pin_of(board->stby)), on_stby, NULL);
+  for (int k = 0; k < n_motors; k++) { /* each PWM pin's port, once */
+    char port = PWM_PIN(k).port;
+    int seen = 0;
+    for (int i = 0; i < k; i++) seen |= PWM_PIN(i).port == port;
+    if (seen) continue;
+    avr_irq_t *w = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), IOPORT_IRQ_REG_PORT);
     w->flags &= ~IRQ_FLAG_FILTERED;
-    avr_irq_register_notify(w, on_port_write, (void *)(intptr_t)ports[i]);
+    avr_irq_register_notify(w, on_port_write, (void *)(intptr_t)port);
   }
 }
 
 /* ------------------------------------------------------------------ inputs */
 
-/* simavr 1.6 converts as mV * 1023 / Vref; the ATmega328P datasheet (sec. 24.7) says
- * floor(Vin * 1024 / Vref), clipped to 1023. Hand simavr the value that makes it
- * return the datasheet's count. */
-static double adc_mv[N_MOTORS]; /* what the plant last put on A0..A2, restored after a reset */
+/* simavr 1.6 converts as mV * 1023 / Vref; the ATmega328P datasheet (sec. 24.7) and the
+ * ATmega2560's (sec. 26.7) say floor(Vin * 1024 / Vref), clipped to 1023. Hand simavr
+ * the value that makes it return the datasheet's count. */
+static double adc_mv[MAX_MOTORS]; /* what the plant last put on A0.., restored after a reset */
 
 static void set_adc(int ch, double mv) {
   adc_mv[ch] = mv;
@@ -257,12 +278,19 @@ static void set_adc(int ch, double mv) {
 
 /* A closed switch pulls its pin to GND; an open one leaves it to the internal pull-up. */
 static void set_limits(void) {
-  avr_ioport_external_t ext = {.name = 'C', .mask = 0, .value = 0};
-  for (int k = 0; k < N_MOTORS; k++)
-    if (limit_closed & (1 << k)) ext.mask |= 1 << LIMIT_PIN[k].bit;
-  avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('C'), &ext);
-  for (int k = 0; k < N_MOTORS; k++)
-    avr_raise_irq(port_irq(LIMIT_PIN[k]), (limit_closed & (1 << k)) ? 0 : 1);
+  for (int k = 0; k < n_motors; k++) { /* each limit pin's port, once */
+    char port = LIMIT_PIN(k).port;
+    int seen = 0;
+    for (int i = 0; i < k; i++) seen |= LIMIT_PIN(i).port == port;
+    if (seen) continue;
+    avr_ioport_external_t ext = {.name = port, .mask = 0, .value = 0};
+    for (int i = 0; i < n_motors; i++)
+      if (LIMIT_PIN(i).port == port && (limit_closed & (1 << i)))
+        ext.mask |= 1 << LIMIT_PIN(i).bit;
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL(port), &ext);
+  }
+  for (int k = 0; k < n_motors; k++)
+    avr_raise_irq(port_irq(LIMIT_PIN(k)), (limit_closed & (1 << k)) ? 0 : 1);
 }
 
 /* ------------------------------------------------------------------ pacing */
@@ -325,7 +353,7 @@ static void dump_flash(uint32_t addr, uint32_t n) {
 static void report_state(const char *tag) {
   char buf[256];
   int n = snprintf(buf, sizeof buf, "%s %llu", tag, (unsigned long long)board_us());
-  for (int k = 0; k < N_MOTORS; k++)
+  for (int k = 0; k < n_motors; k++)
     n += snprintf(buf + n, sizeof buf - n, " %.5f %d %d", motor[k].duty, motor[k].in1,
                   motor[k].in2);
   snprintf(buf + n, sizeof buf - n, " %d", stby < 0 ? 0 : stby);
@@ -334,15 +362,25 @@ static void report_state(const char *tag) {
 
 static void command(char *line) {
   char word[16] = "";
-  double a, b, c;
+  double a;
   int k, v;
   if (sscanf(line, "%15s", word) != 1) return;
-  if (!strcmp(word, "adc") && sscanf(line, "%*s %lf %lf %lf", &a, &b, &c) == 3) {
-    set_adc(0, a);
-    set_adc(1, b);
-    set_adc(2, c);
+  if (!strcmp(word, "adc")) {
+    char *p = line + 3, *end;
+    double mv[MAX_MOTORS];
+    int n = 0;
+    for (; n < n_motors; n++, p = end) {
+      mv[n] = strtod(p, &end);
+      if (end == p) break;
+    }
+    while (*p == ' ' || *p == '\t') p++;
+    if (n == 0 || *p) {
+      report("error adc takes 1 to %d millivolts: %s", n_motors, line);
+      return;
+    }
+    for (int ch = 0; ch < n; ch++) set_adc(ch, mv[ch]);
   } else if (!strcmp(word, "limit") && sscanf(line, "%*s %d %d", &k, &v) == 2 && k >= 1 &&
-             k <= N_MOTORS) {
+             k <= n_motors) {
     limit_closed = v ? (limit_closed | 1 << (k - 1)) : (limit_closed & ~(1 << (k - 1)));
     set_limits();
   } else if (!strcmp(word, "pace") && sscanf(line, "%*s %lf", &a) == 1 && a >= 0) {
@@ -456,16 +494,16 @@ static void on_core_reset(avr_t *a) {
 }
 
 static void after_reset(const char *cause) {
-  for (int k = 0; k < N_MOTORS; k++) {
+  for (int k = 0; k < n_motors; k++) {
     motor[k].have_rise = motor[k].have_fall = 0;
     motor[k].candidate = -1;
     motor[k].last_edge = avr->cycle;
   }
   /* avr_reset zeroed PINC, but simavr drops an IRQ that repeats the pin's last value:
    * mark the limit pins unset so that the open switches' high levels get through. */
-  for (int k = 0; k < N_MOTORS; k++) port_irq(LIMIT_PIN[k])->flags |= IRQ_FLAG_INIT;
+  for (int k = 0; k < n_motors; k++) port_irq(LIMIT_PIN(k))->flags |= IRQ_FLAG_INIT;
   set_limits();
-  for (int ch = 0; ch < N_MOTORS; ch++) set_adc(ch, adc_mv[ch]);
+  for (int ch = 0; ch < n_motors; ch++) set_adc(ch, adc_mv[ch]);
   if (sync_us) next_sync_us = board_us() + sync_us;
   avr_cycle_timer_register(avr, avr->frequency / SERVICE_HZ, service, NULL);
   pace_rebase();
@@ -521,7 +559,7 @@ static long load_bootloader(const char *path) {
 
 static void usage(const char *argv0) {
   fprintf(stderr,
-          "usage: %s [--mcu atmega328p] [--freq HZ] [--vref MV] [--pace F] [--paused] "
+          "usage: %s [--board uno|mega] [--mcu NAME] [--freq HZ] [--vref MV] [--pace F] [--paused] "
           "[--bootloader OPTIBOOT.hex [--erased]] FIRMWARE.elf\n"
           "       (with --erased no FIRMWARE.elf: the application flash stays 0xFF)\n",
           argv0);
@@ -534,11 +572,16 @@ static void log_to_stderr(avr_t *a, const int level, const char *fmt, va_list ap
 }
 
 int main(int argc, char **argv) {
-  const char *mcu = "atmega328p", *elf = NULL, *bootloader = NULL;
+  const char *mcu = NULL, *elf = NULL, *bootloader = NULL;
   uint32_t freq = 16000000;
   int paused = 0, erased = 0;
   for (int i = 1; i < argc; i++) {
     if (!strcmp(argv[i], "--mcu") && i + 1 < argc) mcu = argv[++i];
+    else if (!strcmp(argv[i], "--board") && i + 1 < argc) {
+      const char *name = argv[++i];
+      if (!strcmp(name, "mega")) board = &ORIGAMI_BOARD_MEGA;
+      else if (strcmp(name, "uno")) usage(argv[0]);
+    }
     else if (!strcmp(argv[i], "--freq") && i + 1 < argc) freq = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--vref") && i + 1 < argc) vref_mv = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--pace") && i + 1 < argc) pace = atof(argv[++i]);
@@ -549,6 +592,8 @@ int main(int argc, char **argv) {
     else elf = argv[i];
   }
   if (erased ? (elf || !bootloader) : !elf) usage(argv[0]);
+  if (!mcu) mcu = board->mcu;
+  n_motors = board->n_channels;
 
   /* Reports on the original stdout; everything simavr prints goes to stderr. */
   out = fdopen(dup(1), "w");
@@ -606,10 +651,10 @@ int main(int argc, char **argv) {
 
   connect_motor_pins();
   set_limits();
-  for (int ch = 0; ch < N_MOTORS; ch++) set_adc(ch, 0);
+  for (int ch = 0; ch < n_motors; ch++) set_adc(ch, 0);
   avr_cycle_timer_register(avr, avr->frequency / SERVICE_HZ, service, NULL);
 
-  report("ready %s", pty.pty.slavename);
+  report("ready %s %d", pty.pty.slavename, n_motors);
   running = !paused;
   while (!running && !quitting) read_commands(-1);
   pace_rebase();

@@ -37,14 +37,17 @@ ADC_REF_MV = 5000
 RATE_MIN_HZ = 1
 
 
-def rate_max_hz(baudrate: int) -> int:
+def rate_max_hz(baudrate: int, n_channels: int = wire.N_CHANNELS) -> int:
     """Highest stream rate [Hz] the firmware accepts at ``baudrate``, as the sketch does.
 
-    400 Hz at 115,200 baud (the line carries 460 SAMPLE frames/s) and 1,500 Hz at
-    1,000,000 baud (the processor, not the line, is then the limit; measured on the
-    simulated ATmega328P by benchmarks/firmware.py).
+    With 3 channels, 400 Hz at 115,200 baud (the line carries 443 SAMPLE frames/s) and
+    1,500 Hz at 1,000,000 baud (the processor, not the line, is then the limit; measured
+    on the simulated ATmega328P by benchmarks/firmware.py). A frame of n channels is
+    14 + 4n bytes, so both scale by 26 / (14 + 4n), rounded down to 10 Hz: 270 Hz and
+    1,020 Hz for the Mega's 6 channels.
     """
-    return 1500 if baudrate >= 1_000_000 else 400
+    base = 1500 if baudrate >= 1_000_000 else 400
+    return base * wire.frame_size("SAMPLE", 3) // wire.frame_size("SAMPLE", n_channels) // 10 * 10
 
 
 SAMPLE_BYTES = wire.frame_size("SAMPLE")
@@ -78,7 +81,7 @@ class FirmwareModel:
         self.sample_bytes = wire.frame_size("SAMPLE", self.n_channels)
         self.board_id = board_id & 0xFFFFFFFF
         self.byte_time = 10.0 / baudrate
-        self.rate_max_hz = rate_max_hz(baudrate)
+        self.rate_max_hz = rate_max_hz(baudrate, self.n_channels)
         self._reset()
 
     def _reset(self) -> None:

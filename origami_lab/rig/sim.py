@@ -1,4 +1,4 @@
-"""``sim://`` -- the real firmware on a simulated ATmega328P, the plant on its pins.
+"""``sim://`` -- the real firmware on a simulated ATmega328P or ATmega2560, the plant on its pins.
 
 ::
 
@@ -11,28 +11,34 @@
 
 Opening a ``sim://`` URL
 
-1. builds what is missing: the firmware (``make -C hardware/firmware BAUD=...``, with
-   arduino-mk and avr-gcc) and the simavr harness (``make -C hardware/sim``);
+1. builds what is missing: the firmware (``make -C hardware/firmware BAUD=... BOARD=...``,
+   with arduino-mk and avr-gcc) and the simavr harness (``make -C hardware/sim``);
 2. starts the harness (``hardware/sim/origami_sim.c``), which runs the firmware's ELF at
    16 MHz and exposes its UART as a pseudo-terminal;
 3. couples a :class:`~origami_lab.rig.plant.Plant` to the chip in lock step: every
    ``step_us`` of board time the harness reports the TB6612FNG inputs (PWM duty measured
    on the pins, IN1, IN2, STBY), the plant advances with the duties they apply, and its
-   bridge voltages go back into A0–A2 and its end-stops into the limit inputs A3–A5;
+   bridge voltages go back into the ADC inputs (A0 ..) and its end-stops into the limit
+   inputs (the board's pin map: ``hardware/firmware/origami_rig/boards.h``);
 4. opens the pseudo-terminal as an ordinary serial port.
 
-The driver then talks to the compiled firmware byte for byte as it would to the Uno.
+The driver then talks to the compiled firmware byte for byte as it would to the board.
 
 URL options (all optional):
 
 ``seed=INT``
     Seeds the plant (default 0).
+``board=uno | mega``
+    The Arduino Uno (ATmega328P, 3 channels: one module; the default) or the Arduino
+    Mega 2560 (ATmega2560, 6 channels: two stacked modules, hardware/wiring.md). The
+    firmware is built for it (``make BOARD=mega``) and its HELLO declares the channels.
+    The plant gets one tendon per channel (:func:`board_plant`).
 ``speed=1 | N | max``
     Board time at 1× (default) or N× the wall clock; ``max`` runs the chip as fast as
     the host allows (several times real time when unloaded). Judge rates by the board's
     time stamps, never by the wall clock.
 ``plant=0``
-    No plant: A0–A2 stay at 0 V (set them with ``ser.harness.set_adc``).
+    No plant: the ADC inputs stay at 0 V (set them with ``ser.harness.set_adc``).
 ``step_us=US``
     Lock-step period of the plant [µs of board time] (default 1000).
 ``noise=V``
@@ -45,7 +51,7 @@ URL options (all optional):
     otherwise is ``$ORIGAMI_LAB_FIRMWARE_DIR`` (default ``hardware/firmware`` of the
     repository), the harness ``$ORIGAMI_LAB_SIM_DIR`` (default ``hardware/sim``).
 ``bootloader=1``
-    The Uno's real bootloader, Optiboot (:data:`OPTIBOOT_HEX`, from arduino-core-avr), at
+    (Uno only) The Uno's real bootloader, Optiboot (:data:`OPTIBOOT_HEX`, from arduino-core-avr), at
     0x7E00 with the chip starting there as the Uno's BOOTRST fuse makes it. It listens
     for STK500v1 at 115,200 baud for 1 s after an external reset (the chip starts as
     after one: the auto-reset of the host opening the port), then starts the
@@ -101,6 +107,10 @@ TOOLS = ("make", "avr-gcc", "avr-size", "cc")
 """Executables :func:`build` runs (:func:`build_firmware` needs all but ``cc``)."""
 BAUDRATES = (115200, 1000000)
 """The firmware builds :func:`build` knows (HELLO's rate limits depend on it)."""
+BOARDS = {"uno": 3, "mega": 6}
+"""The boards the firmware is built for and the channels each has pins for
+(``hardware/firmware/origami_rig/boards.h``, which the harness reports on its ``ready``
+line and the firmware's HELLO declares)."""
 OPTIBOOT_HEX = Path(
     "/usr/share/arduino/hardware/arduino/avr/bootloaders/optiboot/optiboot_atmega328.hex"
 )
@@ -125,7 +135,7 @@ class MotorState(NamedTuple):
     t: float
     """Board time of the change [s]."""
     motor: int
-    """1, 2 or 3."""
+    """1 .. n (0 marks STBY in :attr:`Harness.events`)."""
     duty: float
     """PWM duty on the pin, 0..1."""
     in1: int
@@ -176,9 +186,15 @@ def _require_tools(what: str, tools: tuple[str, ...] = TOOLS) -> None:
         )
 
 
-def build_firmware(baudrate: int = 115200, chain: str = "paper") -> Path:
-    """Build the firmware for ``baudrate`` and readout ``chain`` (the one its HELLO
-    declares) if it is missing or stale; return its ELF.
+def _check_board(board: str) -> None:
+    if board not in BOARDS:
+        raise ValueError(f"the firmware is built for the boards {tuple(BOARDS)}, got {board!r}")
+
+
+def build_firmware(baudrate: int = 115200, chain: str = "paper", board: str = "uno") -> Path:
+    """Build the firmware for ``baudrate``, readout ``chain`` (the one its HELLO
+    declares) and ``board`` (a key of :data:`BOARDS`) if it is missing or stale; return
+    its ELF.
 
     The Intel-hex file for flashing sits beside it (``origami_rig.hex``).
 
@@ -190,10 +206,12 @@ def build_firmware(baudrate: int = 115200, chain: str = "paper") -> Path:
     """
     if baudrate not in BAUDRATES:
         raise ValueError(f"the firmware is built for {BAUDRATES} baud, got {baudrate!r}")
+    _check_board(board)
     _require_tools("building the firmware", TOOLS[:3])
     extra = [] if chain == "paper" else [f"CHAIN={chain.upper()}"]
+    extra += [] if board == "uno" else [f"BOARD={board}"]
     suffix = "" if chain == "paper" else f"-{chain.upper()}"
-    elf = FIRMWARE_DIR / "build" / f"uno-{baudrate}{suffix}" / "origami_rig.elf"
+    elf = FIRMWARE_DIR / "build" / f"{board}-{baudrate}{suffix}" / "origami_rig.elf"
     sources = [FIRMWARE_DIR / "Makefile", *sorted((FIRMWARE_DIR / "origami_rig").iterdir())]
     with _build_lock():
         if _stale(elf, sources) or _stale(elf.with_suffix(".hex"), sources):
@@ -201,9 +219,9 @@ def build_firmware(baudrate: int = 115200, chain: str = "paper") -> Path:
     return elf
 
 
-def build(baudrate: int = 115200, chain: str = "paper") -> tuple[Path, Path]:
-    """Build the firmware for ``baudrate`` and ``chain`` and the harness if they are
-    missing or stale.
+def build(baudrate: int = 115200, chain: str = "paper", board: str = "uno") -> tuple[Path, Path]:
+    """Build the firmware for ``baudrate``, ``chain`` and ``board`` and the harness (one
+    for every board) if they are missing or stale.
 
     Returns
     -------
@@ -215,12 +233,12 @@ def build(baudrate: int = 115200, chain: str = "paper") -> tuple[Path, Path]:
     SimUnavailable
         As :func:`build_firmware`.
     """
-    elf = build_firmware(baudrate, chain)
+    elf = build_firmware(baudrate, chain, board)
     _require_tools("sim://")
     harness = SIM_DIR / "build" / "origami_sim"
     with _build_lock():
         sources = [SIM_DIR / "Makefile", SIM_DIR / "origami_sim.c",
-                   FIRMWARE_DIR / "origami_rig" / "protocol.h"]  # fmt: skip
+                   FIRMWARE_DIR / "origami_rig" / "boards.h"]  # fmt: skip
         if _stale(harness, sources):
             _make(SIM_DIR)
     return elf, harness
@@ -239,7 +257,7 @@ def _build_lock():
 
 
 class Harness:
-    """The simavr harness process: a simulated Uno with its pins on a line protocol.
+    """The simavr harness process: a simulated board with its pins on a line protocol.
 
     Parameters
     ----------
@@ -255,11 +273,15 @@ class Harness:
     bootloader : path, optional
         An Intel-hex bootloader (:data:`OPTIBOOT_HEX`) loaded where it says; the chip
         starts there and an external reset (:meth:`reset`) brings it back there.
+    board : str
+        ``uno`` (ATmega328P) or ``mega`` (ATmega2560): the chip and the pin map.
 
     Attributes
     ----------
     pty : str
         The chip's UART; open it like a serial port.
+    n_channels : int
+        Motor channels and ADC inputs the board has (the harness reports them).
     motors : list of MotorState
         The latest state of each TB6612FNG channel.
     stby : int
@@ -273,10 +295,12 @@ class Harness:
     """
 
     def __init__(self, elf, executable, *, pace: float = 1.0, paused: bool = True,
-                 bootloader=None) -> None:  # fmt: skip
+                 bootloader=None, board: str = "uno") -> None:  # fmt: skip
         if elf is None and bootloader is None:
             raise ValueError("an erased application (elf=None) needs a bootloader")
-        args = [str(executable), "--pace", str(pace), *(["--paused"] if paused else [])]
+        _check_board(board)
+        args = [str(executable), "--board", board, "--pace", str(pace),
+                *(["--paused"] if paused else [])]  # fmt: skip
         if bootloader is not None:
             args += ["--bootloader", str(bootloader)]
         args += ["--erased"] if elf is None else [str(elf)]
@@ -289,11 +313,15 @@ class Harness:
             bufsize=1,
         )
         line = self._proc.stdout.readline().split()
-        if len(line) != 2 or line[0] != "ready":
+        if len(line) != 3 or line[0] != "ready" or not line[2].isdigit():
             self.close()
-            raise SimUnavailable(f"the simavr harness did not start ({' '.join(line)!r})")
+            raise SimUnavailable(
+                f"the simavr harness did not start ({' '.join(line)!r}; expected "
+                "'ready PTY N': rebuild it with make -C hardware/sim)"
+            )
         self.pty = line[1]
-        self.motors = [MotorState(0.0, k + 1, 0.0, 0, 0) for k in range(3)]
+        self.n_channels = int(line[2])
+        self.motors = [MotorState(0.0, k + 1, 0.0, 0, 0) for k in range(self.n_channels)]
         self.stby = 0
         self.t = 0.0
         self.events: deque[MotorState] = deque(maxlen=100_000)
@@ -323,12 +351,13 @@ class Harness:
         self.send("start")
 
     def set_adc(self, millivolts) -> None:
-        """Voltages on A0, A1, A2 [mV] (the datasheet's conversion is applied)."""
-        mv = np.broadcast_to(np.asarray(millivolts, dtype=float), (3,))
+        """Voltages on A0 .. A(n-1) [mV], shape (n_channels,) or a scalar for all (the
+        datasheet's conversion is applied)."""
+        mv = np.broadcast_to(np.asarray(millivolts, dtype=float), (self.n_channels,))
         self.send("adc " + " ".join(f"{v:.3f}" for v in mv))
 
     def set_limit(self, motor: int, closed: bool) -> None:
-        """Close (pin to GND) or open limit input ``motor`` (1..3)."""
+        """Close (pin to GND) or open limit input ``motor`` (1..n_channels)."""
         self.send(f"limit {int(motor)} {int(bool(closed))}")
 
     def set_pace(self, pace: float) -> None:
@@ -360,7 +389,7 @@ class Harness:
             return self._flash.popleft()[1]
 
     def state(self, timeout: float = 5.0) -> tuple[float, np.ndarray, int]:
-        """Board time [s], applied duties (3,) and STBY now, asked of the harness."""
+        """Board time [s], applied duties (n_channels,) and STBY now, asked of the harness."""
         with self._cond:
             self._replies.clear()
         self.send("state")
@@ -461,9 +490,9 @@ class Harness:
 
 
 def _parse_state(f: list[str]) -> tuple[float, np.ndarray, int]:
-    """``T D1 A1 B1 D2 A2 B2 D3 A3 B3 STBY`` → board time [s], applied duties, STBY."""
-    v = np.asarray(f[1:10], dtype=float).reshape(3, 3)
-    stby = int(f[10])
+    """``T D1 A1 B1 .. Dn An Bn STBY`` → board time [s], applied duties (n,), STBY."""
+    v = np.asarray(f[1:-1], dtype=float).reshape(-1, 3)
+    stby = int(f[-1])
     return int(f[0]) * 1e-6, applied_duty(v[:, 0], v[:, 1], v[:, 2], stby), stby
 
 
@@ -477,17 +506,30 @@ class PlantLink:
     ----------
     harness : Harness
     plant : Plant
+        Any plant with one tendon per channel of the board (``plant.n_tendons ==
+        harness.n_channels``): a single module of n tendons, or a stack whose tendons
+        are numbered module by module (the Mega's 1..3 lower, 4..6 upper).
     step_us : int
         Board time between two exchanges [µs].
+
+    Raises
+    ------
+    ValueError
+        The plant's tendons and the board's channels differ.
     """
 
     def __init__(self, harness: Harness, plant, step_us: int = 1000) -> None:
+        if plant.n_tendons != harness.n_channels:
+            raise ValueError(
+                f"the plant has {plant.n_tendons} tendons but the board "
+                f"{harness.n_channels} channels: couple one tendon per channel"
+            )
         self.harness = harness
         self.plant = plant
         self.lock = threading.Lock()
         """Held while the plant steps (in the harness's reader thread)."""
         self._t = 0.0
-        self._limits = np.zeros(3, dtype=bool)
+        self._limits = np.zeros(plant.n_tendons, dtype=bool)
         self._push()
         harness.on_sync = self._sync
         harness.send(f"sync {int(step_us)}")
@@ -513,6 +555,7 @@ class PlantLink:
 
 OPTIONS = {
     "seed": urls.SEED,
+    "board": urls.Option("uno", urls.choice(*BOARDS), f"must be one of {tuple(BOARDS)}"),
     "speed": urls.SPEED,
     "noise": urls.NOISE,
     "chain": urls.CHAIN,
@@ -529,11 +572,32 @@ def _parse(url: str) -> dict:
     opts = urls.parse_url(url, "sim", OPTIONS)[1]
     if opts["step_us"] < 10:
         raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
+    if opts["bootloader"] and opts["board"] != "uno":
+        raise SerialException(
+            f"{url}: bootloader=1 is the Uno's Optiboot; the Mega 2560's STK500v2 "
+            "bootloader is not simulated (flash a Mega with avrdude -c wiring)"
+        )
     if opts["app"] == "erased" and not opts["bootloader"]:
         raise SerialException(
             f"{url}: app=erased needs bootloader=1 (a chip with nothing in flash runs nothing)"
         )
     return opts
+
+
+def board_plant(n_channels: int, options: dict):
+    """The plant ``sim://`` couples to a board of ``n_channels`` channels.
+
+    One module with one tendon per channel, evenly spaced
+    (:func:`origami_lab.rig.protocol_mock.plant_params`): the paper's 3-tendon module on
+    the Uno, a 6-tendon module on the Mega until a stacked plant (two 3-tendon modules,
+    tendons 1..3 lower, 4..6 upper) takes its place here. Any plant with
+    ``n_tendons == n_channels`` fits :class:`PlantLink`.
+    """
+    from origami_lab.rig.plant import Plant
+    from origami_lab.rig.protocol_mock import plant_params
+
+    params = plant_params(n_channels, chain=options["chain"], noise=options["noise"])
+    return Plant(params, seed=options["seed"])
 
 
 class Serial(serialposix.Serial):
@@ -546,7 +610,7 @@ class Serial(serialposix.Serial):
         self.options = o
         self.paced_by_reader = False
         elf, executable = build(self._baudrate if self._baudrate in BAUDRATES else 115200,
-                                o["chain"])  # fmt: skip
+                                o["chain"], o["board"])  # fmt: skip
         if o["firmware"] is not None:
             elf = Path(o["firmware"])
             if not elf.is_file():
@@ -562,17 +626,14 @@ class Serial(serialposix.Serial):
                 elf = None
         pace = 0.0 if o["speed"] is None else o["speed"]  # max: as fast as the host allows
         self.harness = Harness(elf, executable, pace=pace, paused=True,
-                               bootloader=bootloader)  # fmt: skip
+                               bootloader=bootloader, board=o["board"])  # fmt: skip
         self.plant = None
         self.truth_source = None
         try:
             if o["plant"]:
-                from origami_lab.rig.plant import Plant
-                from origami_lab.rig.protocol_mock import plant_params
                 from origami_lab.rig.truth import TruthSource
 
-                params = plant_params(chain=o["chain"], noise=o["noise"])
-                self.plant = Plant(params, seed=o["seed"])
+                self.plant = board_plant(self.harness.n_channels, o)
                 self.link = PlantLink(self.harness, self.plant, o["step_us"])
                 self.truth_source = TruthSource(self.plant, lock=self.link.lock)
             url, self.portstr = self._port, self.harness.pty
@@ -599,7 +660,7 @@ class Serial(serialposix.Serial):
         """RTS is not wired on the Uno (nor on a pty): nothing to do."""
 
     def truth_now(self):
-        """(lengths (3,), Config, tip (3,)) of the coupled plant now (as ``mock://``'s)."""
+        """(lengths (n,), Config, tip (3,)) of the coupled plant now (as ``mock://``'s)."""
         if self.plant is None:
             raise SerialException(f"{self._port}: no plant is coupled (plant=0)")
         with self.link.lock:
@@ -614,6 +675,7 @@ class Serial(serialposix.Serial):
 
 __all__ = [
     "APT_PACKAGES",
+    "BOARDS",
     "OPTIBOOT_HEX",
     "Harness",
     "MotorState",
@@ -621,6 +683,7 @@ __all__ = [
     "Serial",
     "SimUnavailable",
     "applied_duty",
+    "board_plant",
     "build",
     "build_firmware",
 ]

@@ -1,18 +1,19 @@
 /* origami_rig.ino -- firmware of the proprioceptive origami manipulator's rig.
  *
- * Arduino Uno (ATmega328P, 16 MHz). Speaks the binary wire protocol of protocol.h
+ * Arduino Uno (ATmega328P, 16 MHz; one module, 3 tendons) or Arduino Mega 2560
+ * (ATmega2560, 16 MHz; two modules, 6 tendons): the pins are boards.h's. Speaks the binary wire protocol of protocol.h
  * (generated from origami_lab/rig/wire.py -- never edit it by hand):
  *
  *   - HELLO at boot and on GET_HELLO;
  *   - STREAM: Timer1 ticks at the requested rate; each tick starts an interrupt-driven
- *     conversion of A0, A1, A2 (the three Wheatstone bridges) and stamps it with
+ *     conversion of A0 .. A(n-1) (the Wheatstone bridges) and stamps it with
  *     micros(); the main loop sends the finished reading as one SAMPLE frame;
- *   - SET_MOTORS: signed duty per motor on two TB6612FNG dual H-bridges (pin table
- *     below and in hardware/wiring.md);
+ *   - SET_MOTORS: signed duty per motor on TB6612FNG dual H-bridges (pin table in
+ *     boards.h and hardware/wiring.md);
  *   - PING -> PONG, STOP_ALL, ERROR for every refused frame;
  *   - a 500 ms command watchdog: no accepted frame for ORIGAMI_WATCHDOG_MS stops every
  *     motor and puts the drivers in standby (FLAG_WATCHDOG until the next SET_MOTORS);
- *   - travel limits: one input per tendon (A3..A5) with two end-stop switches in
+ *   - travel limits: one input per tendon (Uno A3..A5, Mega A8..A13) with two end-stop switches in
  *     parallel to GND, one at each end of its travel. While it is closed FLAG_LIMIT_n
  *     is up and the motor may only move away from the end it ran into. Which end that
  *     was is kept in EEPROM, so that a board reset while a tendon sits at its pulled-in
@@ -22,12 +23,14 @@
  *     end on record; with none on record, as home;
  *   - the AVR's hardware watchdog resets the board if the loop ever hangs.
  *
- * Build: make -C hardware/firmware            (BAUD=1000000 for the fast link)
+ * Build: make -C hardware/firmware            (BAUD=1000000 for the fast link,
+ *                                               BOARD=mega for the Mega 2560)
  */
 #include <avr/eeprom.h>
 #include <avr/wdt.h>
 #include <string.h>
 
+#include "boards.h" /* before protocol.h: the board sets the channel count */
 #include "framing.h"
 #include "protocol.h"
 
@@ -40,9 +43,12 @@
 #define FW_MINOR 1
 #define FW_PATCH 0
 
-/* The channel count is protocol.h's ORIGAMI_N_CHANNELS (HELLO declares it). The Uno's
- * pins carry three: a board with more tendons needs the pin tables below to grow. */
+/* The channel count is protocol.h's ORIGAMI_N_CHANNELS (HELLO declares it): by default
+ * every channel the board has pins for (boards.h), 3 on the Uno and 6 on the Mega. */
 #define N_CH ORIGAMI_N_CHANNELS
+#if N_CH > ORIGAMI_BOARD_CHANNELS
+#error "ORIGAMI_N_CHANNELS exceeds the channels this board has pins for (boards.h)"
+#endif
 #define ADC_BITS 10
 #define ADC_REF_MV 5000 /* AVcc */
 /* The readout circuit behind A0..A2, declared in HELLO so that the host turns counts into
@@ -55,24 +61,26 @@
 /* A SAMPLE frame of 3 channels is 26 bytes = 260 bit times: 443 frames/s fill 115,200
  * baud. At 1,000,000 baud the CPU is the limit (the UART's
  * interrupt every 10 us, CRC and COBS): about 1,937/s on the simulated chip. The limits
- * leave room for the host's commands and the PONGs (benchmarks/firmware.py). */
+ * leave room for the host's commands and the PONGs (benchmarks/firmware.py). A frame
+ * of n channels is 14 + 4n bytes: the limits scale by 26 / (14 + 4n), rounded down to
+ * 10 Hz (6 channels: 270 Hz and 1,020 Hz; origami_lab.rig.firmware_model.rate_max_hz). */
 #ifndef RATE_MAX_HZ /* benchmarks/firmware.py builds with a higher one to find the limit */
 #if ORIGAMI_BAUD >= 500000UL
-#define RATE_MAX_HZ 1500
+#define RATE_MAX_3CH_HZ 1500UL
 #else
-#define RATE_MAX_HZ 400
+#define RATE_MAX_3CH_HZ 400UL
 #endif
+#define RATE_MAX_HZ ((uint16_t)(RATE_MAX_3CH_HZ * 26 / (14 + 4 * N_CH) / 10 * 10))
 #endif
 
-/* Pins (hardware/wiring.md). PWM pins use Timer0 (D5, D6) and Timer2 (D3) through
- * analogWrite; Timer1 is the sample clock, so D9/D10 serve as plain outputs. */
-static const uint8_t PIN_PWM[N_CH] = {3, 5, 6};  /* U1 PWMA, U1 PWMB, U2 PWMA */
-static const uint8_t PIN_IN1[N_CH] = {2, 7, 9};  /* U1 AIN1, U1 BIN1, U2 AIN1 */
-static const uint8_t PIN_IN2[N_CH] = {4, 8, 10}; /* U1 AIN2, U1 BIN2, U2 AIN2 */
-static const uint8_t PIN_STBY = 12;              /* STBY of U1 and U2 */
-static const uint8_t PIN_LIMIT[N_CH] = {A3, A4, A5};
+/* Pins: boards.h (hardware/wiring.md), whose tables are in flash. Timer1 is the sample
+ * clock, so its pins serve as plain outputs at most. */
+#define PIN_PWM(k) pgm_read_byte(&ORIGAMI_BOARD.ch[k].pwm.pin)
+#define PIN_IN1(k) pgm_read_byte(&ORIGAMI_BOARD.ch[k].in1.pin)
+#define PIN_IN2(k) pgm_read_byte(&ORIGAMI_BOARD.ch[k].in2.pin)
+#define PIN_LIMIT(k) pgm_read_byte(&ORIGAMI_BOARD.ch[k].limit.pin)
+#define PIN_STBY pgm_read_byte(&ORIGAMI_BOARD.stby.pin)
 static const uint8_t PIN_LED = LED_BUILTIN;      /* on while streaming */
-typedef char pins_for_every_channel[sizeof PIN_PWM == N_CH && sizeof PIN_LIMIT == N_CH ? 1 : -1];
 
 /* ---------------------------------------------------------------- sampling (ISRs) */
 
@@ -192,7 +200,7 @@ static uint32_t last_rx_us;       /* micros() of the last well-formed frame */
 static int8_t blocked[N_CH];      /* direction held at an end-stop: +1 pull, -1 release */
 static int8_t last_dir[N_CH];     /* sign of the last non-zero duty applied; 0 since boot */
 
-static bool at_limit(uint8_t k) { return digitalRead(PIN_LIMIT[k]) == LOW; }
+static bool at_limit(uint8_t k) { return digitalRead(PIN_LIMIT(k)) == LOW; }
 
 /* The end each tendon last reached, in EEPROM after the board id (bytes 0-3): END_PULL
  * or END_HOME; erased EEPROM (0xFF) means none on record. eeprom_update_byte writes only
@@ -211,9 +219,9 @@ static void motor_write(uint8_t k, int16_t duty) {
   if (duty) last_dir[k] = duty > 0 ? 1 : -1;
   uint8_t pwm = (uint8_t)(((uint32_t)abs(duty) * 255 + ORIGAMI_DUTY_FULL_SCALE / 2) /
                           ORIGAMI_DUTY_FULL_SCALE);
-  digitalWrite(PIN_IN1[k], duty > 0 ? HIGH : LOW);
-  digitalWrite(PIN_IN2[k], duty < 0 ? HIGH : LOW);
-  analogWrite(PIN_PWM[k], pwm);
+  digitalWrite(PIN_IN1(k), duty > 0 ? HIGH : LOW);
+  digitalWrite(PIN_IN2(k), duty < 0 ? HIGH : LOW);
+  analogWrite(PIN_PWM(k), pwm);
 }
 
 /* Apply the commands through the travel limits. */
@@ -370,20 +378,25 @@ void setup() {
   MCUSR = 0;
   wdt_disable();
   for (uint8_t k = 0; k < N_CH; k++) {
-    pinMode(PIN_IN1[k], OUTPUT);
-    pinMode(PIN_IN2[k], OUTPUT);
-    pinMode(PIN_PWM[k], OUTPUT);
-    pinMode(PIN_LIMIT[k], INPUT_PULLUP);
+    pinMode(PIN_IN1(k), OUTPUT);
+    pinMode(PIN_IN2(k), OUTPUT);
+    pinMode(PIN_PWM(k), OUTPUT);
+    pinMode(PIN_LIMIT(k), INPUT_PULLUP);
     motor_write(k, 0);
   }
-  /* Timer2 in fast PWM like Timer0 (the core sets phase-correct): all three motors at
-   * the same 976 Hz, and the mode simavr models. */
+  /* The PWM timers in fast PWM like Timer0 (the core sets phase-correct): every motor
+   * at the same 976 Hz, and the mode simavr models. */
+#if defined(__AVR_ATmega2560__)
+  TCCR3B |= _BV(WGM32); /* with the core's WGM30: mode 5, 8-bit fast PWM */
+  TCCR4B |= _BV(WGM42);
+#else
   TCCR2A = _BV(WGM21) | _BV(WGM20);
+#endif
   pinMode(PIN_STBY, OUTPUT);
   digitalWrite(PIN_STBY, HIGH);
   pinMode(PIN_LED, OUTPUT);
   adc_ch = N_CH;
-  DIDR0 = _BV(ADC0D) | _BV(ADC1D) | _BV(ADC2D);  /* analog inputs: no digital buffers */
+  DIDR0 = (uint8_t)((1u << N_CH) - 1);  /* analog inputs A0..: no digital buffers */
   Serial.begin(ORIGAMI_BAUD);
   send_hello();
   last_rx_us = micros();
