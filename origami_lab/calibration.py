@@ -696,6 +696,21 @@ def fit_length_map(
     return m
 
 
+def thread_maps(threads, l_range: tuple[float, float], points: int = 50) -> TendonMaps:
+    """Length maps that invert each thread's own law ``R = ohm_per_m · l + lead_ohm``
+    over ``l_range`` [m]: the best a calibration can do, for simulations that need maps
+    without running one (:func:`origami_lab.experiments.calibrate_on_mock` runs one).
+
+    ``threads``: one :class:`~origami_lab.thread.ConductiveThread` per tendon (a plant's
+    ``tendons``).
+    """
+    lo, hi = (float(x) for x in l_range)
+    if not 0 < lo < hi:
+        raise ValueError(f"l_range must be 0 < low < high [m], got {l_range!r}")
+    l = np.linspace(lo, hi, points)
+    return TendonMaps(tuple(fit_length_map(t.resistance(l), l, degree=1) for t in threads))
+
+
 def paper_length_map(r_range: tuple[float, float] = (9.5, 10.5)) -> LengthMap:
     """The paper's cubic (a, b, c, d of Sec. III-B) read as ``x = (R0 − R)/R0``, l in m.
 

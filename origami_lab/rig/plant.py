@@ -55,15 +55,24 @@ class MotorParams:
     pulley_radius : float
         Radius the tendon winds on [m]. Assumption: 6 mm (the paper's pulleys are
         "custom-designed" without dimensions), giving about 63 mm/s at full duty.
+    stall_torque : float
+        Output torque that stalls the motor at full duty [N·m]. Pololu's 298:1 HP 6 V:
+        about 70 oz·in ≈ 0.49 N·m (datasheet), 82 N of tendon tension on the 6 mm pulley.
+        The speed falls linearly with the load torque τ (the DC motor's speed-torque
+        line, scaled by the duty): the motor turns as if driven by the duty
+        ``u − τ/stall_torque`` (:meth:`Plant.set_payload`). The plant loads it only with
+        a payload or a contact; the tube's own spring (the paper's ≤ 5 N per tendon,
+        ≤ 6 % of the stall force) is not modelled.
     """
 
     no_load_speed: float = 100.0 * 2 * np.pi / 60
     time_constant: float = 0.030
     deadband: float = 0.08
     pulley_radius: float = 0.006
+    stall_torque: float = 0.49
 
     def __post_init__(self) -> None:
-        for name in ("no_load_speed", "time_constant", "pulley_radius"):
+        for name in ("no_load_speed", "time_constant", "pulley_radius", "stall_torque"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not 0 <= self.deadband < 1:
@@ -330,6 +339,7 @@ class Plant:
         self._door = [-math.inf, math.inf] * n
         self._pending_t: float | None = None
         self._pending_l: list[float] = []
+        self._world: _World | None = None  # a payload or an obstacle, when set
 
     def _adc_table(self) -> tuple[np.ndarray, np.ndarray]:
         """ADC input [V] of the chain on a fine grid of resistance, for fast lookups."""
@@ -367,6 +377,9 @@ class Plant:
             self._duty = duty
             self._driven = [math.copysign(max(min(abs(u), 1.0) - db, 0.0) * scale, u) for u in duty]
         targets = self._driven
+        world = self._world  # payload and contact (the section at the end of the class)
+        if world is not None:
+            targets, before = world.targets(self, duty), (self._l[:], self._s[:])
         for i, target in enumerate(targets):
             w = self._w[i]
             angle = target * dt + (w - target) * tau * (1.0 - decay)
@@ -375,6 +388,8 @@ class Plant:
             self._w[i] = 0.0 if length != new else target + (w - target) * decay
             self._l[i] = length
             self._s[i] = min(max(self._s[i], length - h), length + h)
+        if world is not None:
+            world.stop_at_obstacle(self, *before)
         drift = self.params.thread.drift_k_per_sqrt_s
         if drift > 0:
             self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(self.n_tendons)
@@ -568,6 +583,209 @@ class Plant:
         cfg, tip, rot = self.tip_of(lengths)
         return Truth(t, lengths, cfg, tip, rot)
 
+    # ------------------------------------------------------------ payload and contact
+
+    def set_payload(self, mass: float, gravity=None) -> None:
+        """Hang a payload of ``mass`` [kg] on the tip (0 removes it), from now on.
+
+        Its weight ``F = mass · gravity`` [N] acts on the tip. By virtual work, tendon i
+        carries the tension ``T_i = max(0, F · ∂tip/∂l_i)`` [N] (∂tip/∂l_i of the body's
+        true, uneven tip, by finite differences): the share of the weight that would
+        lengthen it; a tendon the weight would shorten goes slack. Its motor then sees
+        the torque ``T_i · r`` [N·m] (``r``: the pulley radius) and turns as if driven by
+        the duty ``u_i − T_i r / stall_torque`` (:class:`MotorParams`): it needs more
+        duty to pull at the same speed, pulls slower and releases faster under the same
+        duty, and sags (the load turns it back) once ``T_i r / stall_torque`` exceeds
+        the deadband that static friction holds. The threads' resistance does not change
+        with tension (the paper: 3.7281 ± 0.0039 Ω under 0–10 N), so the sensors see a
+        payload only through the motion it changes.
+
+        Parameters
+        ----------
+        mass : float
+            Payload [kg], ≥ 0.
+        gravity : array_like (3,), optional
+            Gravity in the base frame [m/s²]. Default (0, 0, 9.81): assumption, the tube
+            hangs from its base (z, from the base toward the tip, points down), so the
+            weight stretches the tube and every tendon holds a share of it. An upright
+            tube, (0, 0, −9.81), is compressed by its payload, which the tendons do not
+            hold.
+        """
+        mass = float(mass)
+        if not (math.isfinite(mass) and mass >= 0):
+            raise ValueError(f"payload mass must be >= 0 [kg], got {mass!r}")
+        g = np.array((0.0, 0.0, 9.81) if gravity is None else gravity, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"gravity must be a finite vector (3,) [m/s²], got {gravity!r}")
+        self._set_world(payload=mass * g)
+
+    def set_obstacle(self, obstacle: Obstacle | None) -> None:
+        """Put an :class:`Obstacle` in the tip's way (None removes it), from now on.
+
+        A tendon whose motion in a step would push the tip further into the obstacle
+        stops where it is and its motor stalls (speed 0, whatever the duty); the others
+        move on. The duty stays on the stalled motor: that, with a length that no longer
+        follows it, is what a contact looks like from the rig.
+        """
+        if obstacle is not None and not isinstance(obstacle, Obstacle):
+            raise TypeError(f"obstacle must be an Obstacle or None, got {obstacle!r}")
+        self._set_world(obstacle=obstacle)
+
+    def _set_world(self, **change) -> None:
+        new = replace(self._world or _World(), **change, _cache={})
+        if new.payload is not None and not np.any(new.payload):
+            new = replace(new, payload=None)  # no weight: no payload
+        self._world = None if new.payload is None and new.obstacle is None else new
+        self._duty = ()  # the targets change: recompute them at the next step
+
+    @property
+    def payload_force(self) -> np.ndarray:
+        """The payload's weight on the tip now [N], (3,) in the base frame (zeros: none)."""
+        w = self._world
+        return np.zeros(3) if w is None or w.payload is None else w.payload.copy()
+
+    @property
+    def obstacle(self) -> Obstacle | None:
+        """The obstacle in place, or None."""
+        return None if self._world is None else self._world.obstacle
+
+    def tensions(self) -> np.ndarray:
+        """Tension each tendon holds against the payload now [N], (n_tendons,)."""
+        w = self._world
+        if w is None or w.payload is None:
+            return np.zeros(self.n_tendons)
+        return np.array(w.tensions(self))
+
+    def in_contact(self) -> bool:
+        """True while the tip touches the obstacle (within 0.1 mm)."""
+        w = self._world
+        if w is None or w.obstacle is None:
+            return False
+        return bool(w.obstacle.penetration(self._tip_now()) > -1e-4)
+
+    def _tip_now(self, lengths=None) -> np.ndarray:
+        """Tip [m] for ``lengths`` (..., n) (default: now)."""
+        lengths = np.asarray(self._l if lengths is None else lengths, dtype=float)
+        body = self.params.body
+        cfg = kinematics.tendons_to_config(lengths, body.geometry)
+        return uneven_tip_position(cfg, body.link_weights)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A plane the tip cannot pass: it stays where ``normal · tip ≤ offset``.
+
+    Parameters
+    ----------
+    normal : array_like (3,)
+        Direction into the obstacle, in the base frame (normalized here).
+    offset : float
+        Distance of the plane from the base's origin along ``normal`` [m].
+
+    Only the tip is checked, not the rest of the backbone (assumption: the tip is the
+    part that meets things first as the tube bends toward them).
+    """
+
+    normal: tuple[float, float, float]
+    offset: float
+
+    def __post_init__(self) -> None:
+        n = np.asarray(self.normal, dtype=float)
+        if n.shape != (3,) or not np.all(np.isfinite(n)) or not np.linalg.norm(n) > 0:
+            raise ValueError(f"normal must be a non-zero vector (3,), got {self.normal!r}")
+        if not math.isfinite(self.offset):
+            raise ValueError(f"offset must be finite [m], got {self.offset!r}")
+        object.__setattr__(self, "normal", tuple(float(x) for x in n / np.linalg.norm(n)))
+        object.__setattr__(self, "offset", float(self.offset))
+
+    @classmethod
+    def parse(cls, text) -> Obstacle | None:
+        """``AXIS:OFFSET`` with AXIS one of x, y, z, -x, -y, -z and OFFSET [m]: ``x:0.02``
+        is the wall x = 20 mm, the tip kept at x ≤ 20 mm (``mock://?obstacle=x:0.02``).
+        An Obstacle or None passes through."""
+        if text is None or isinstance(text, Obstacle):
+            return text
+        axis, sep, value = str(text).partition(":")
+        axes = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
+        sign = -1.0 if axis.startswith("-") else 1.0
+        try:
+            if not sep or axis.lstrip("+-") not in axes:
+                raise ValueError
+            return cls(tuple(sign * c for c in axes[axis.lstrip("+-")]), float(value))
+        except ValueError:
+            raise ValueError(
+                f"an obstacle is AXIS:OFFSET (AXIS in x, y, z, -x, -y, -z; OFFSET in m), "
+                f"got {text!r}"
+            ) from None
+
+    def penetration(self, tip) -> np.ndarray:
+        """How far ``tip`` (..., 3) [m] is inside the obstacle [m] (negative: outside)."""
+        return np.asarray(tip, dtype=float) @ np.asarray(self.normal) - self.offset
+
+
+@dataclass(frozen=True)
+class _World:
+    """What the world does to the plant: a payload's weight [N] and an obstacle."""
+
+    payload: np.ndarray | None = None
+    obstacle: Obstacle | None = None
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def tensions(self, plant: Plant) -> list[float]:
+        """T_i = max(0, F · ∂tip/∂l_i) [N], the Jacobian kept while no tendon moved
+        more than 0.5 mm (the weight's share changes slowly with the pose)."""
+        c = self._cache
+        now = plant._l
+        if "at" not in c or max(abs(a - b) for a, b in zip(now, c["at"], strict=True)) > 5e-4:
+            h = 1e-5
+            base = np.array(now)
+            probe = np.vstack([base, base - h * np.eye(plant.n_tendons)])
+            tips = plant._tip_now(probe)
+            jac = (tips[0] - tips[1:]) / h  # ∂tip/∂l_i, (n, 3)
+            c["at"], c["t"] = list(now), np.maximum(jac @ self.payload, 0.0).tolist()
+        return c["t"]
+
+    def targets(self, plant: Plant, duty) -> list[float]:
+        """Target speeds [rad/s] with each motor's load torque taken off its duty."""
+        m = plant.params.motor
+        db, scale = m.deadband, m.no_load_speed / (1.0 - m.deadband)
+        if self.payload is None:
+            return list(plant._driven)
+        per_duty = m.pulley_radius / m.stall_torque  # duty lost per newton of tension
+        out = []
+        for u, tension in zip(duty, self.tensions(plant), strict=True):
+            u = max(min(u, 1.0), -1.0) - tension * per_duty
+            out.append(math.copysign(max(abs(u) - db, 0.0) * scale, u))
+        return out
+
+    def stop_at_obstacle(self, plant: Plant, before_l: list[float], before_s: list[float]) -> None:
+        """Undo this step's motion of every tendon that pushes the tip into the obstacle."""
+        if self.obstacle is None:
+            return
+        after = list(plant._l)
+        n = plant.n_tendons
+        # Far from the plane, skip the check: the tip moves at most `gain` times as far
+        # as the tendons (3 L/d bounds the PCC tip's Jacobian, with room to spare).
+        c, g = self._cache, plant.params.body.geometry
+        gain = 3.0 * g.rest_length / g.d
+        c["travel"] = c.get("travel", 0.0) + max(
+            abs(a - b) for a, b in zip(after, before_l, strict=True)
+        )
+        if "pen" in c and c["pen"] + gain * c["travel"] < 0:
+            return
+        c["travel"] = 0.0
+        # the step as a whole, then each tendon's own share of it
+        alone = [[*before_l[:i], after[i], *before_l[i + 1 :]] for i in range(n)]
+        probe = np.array([before_l, after, *alone])
+        pen = self.obstacle.penetration(plant._tip_now(probe))
+        c["pen"] = float(pen[1])
+        if pen[1] <= 0 or pen[1] <= pen[0]:
+            return  # outside, or moving out
+        for i in range(n):
+            if pen[2 + i] > pen[0] and after[i] != before_l[i]:
+                plant._l[i], plant._s[i], plant._w[i] = before_l[i], before_s[i], 0.0
+        c["pen"] = float(pen[0])  # about where the tip stays
+
 
 def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     """Tip of a tube whose units share the bend θ unevenly: arcs of θ·w_k, length L/n each.
@@ -589,6 +807,15 @@ def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     rotation : Rotation
         Tip orientation: a turn by θ about (−sin φ, cos φ, 0).
     """
+    tip = uneven_tip_position(cfg, weights)
+    phi, theta = (np.asarray(x, dtype=float) for x in cfg[1:])
+    axis = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1)
+    rot = Rotation.from_rotvec(axis.reshape(-1, 3) * theta.reshape(-1, 1))
+    return tip, rot
+
+
+def uneven_tip_position(cfg: kinematics.Config, weights) -> np.ndarray:
+    """The tip (..., 3) [m] of :func:`uneven_tip`, without its orientation (cheaper)."""
     L, phi, theta = (np.asarray(x, dtype=float) for x in cfg)
     w = np.asarray(weights, dtype=float)
     seg = L[..., None] / w.size
@@ -598,10 +825,7 @@ def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     chord = seg * np.sinc(0.5 * th_k / np.pi)  # 2 (s/θ) sin(θ/2), finite at θ = 0
     radial = (chord * np.sin(mid)).sum(-1)
     z = (chord * np.cos(mid)).sum(-1)
-    tip = np.stack([radial * np.cos(phi), radial * np.sin(phi), z], axis=-1)
-    axis = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1)
-    rot = Rotation.from_rotvec(axis.reshape(-1, 3) * theta.reshape(-1, 1))
-    return tip, rot
+    return np.stack([radial * np.cos(phi), radial * np.sin(phi), z], axis=-1)
 
 
 # The trackers moved to origami_lab.rig.trackers (they watch a TruthSource, not a plant);
@@ -614,7 +838,7 @@ from origami_lab.rig.trackers import (  # noqa: E402
 )
 
 __all__ = [
-    "BodyParams", "MocapParams", "MocapTracker", "MotorParams", "Plant", "PlantParams",
+    "BodyParams", "MocapParams", "MocapTracker", "MotorParams", "Obstacle", "Plant", "PlantParams",
     "SensorParams", "ThreadParams", "Truth", "VideoParams", "VideoTracker",
     "amplified_sensor", "tendon_resistance_range", "uneven_tip",
 ]  # fmt: skip

@@ -35,6 +35,16 @@ mean the same on every simulated rig, :mod:`origami_lab.rig.urls`):
     into the Uno; ``amplified``, the kit's recommended circuit of hardware/bridge.md
     (3.3 V bridges, an AD623 per tendon; :func:`~origami_lab.rig.plant.amplified_sensor`).
     HELLO declares it, and ``open_rig`` decodes with it.
+``load=KG``
+    A payload of KG kilograms on the tip (default 0), hanging from the tube
+    (:meth:`~origami_lab.rig.plant.Plant.set_payload`): the motors feel it, the
+    threads' resistance does not.
+``obstacle=AXIS:OFFSET``
+    A plane the tip cannot pass, e.g. ``x:0.02`` keeps the tip at x ≤ 20 mm
+    (:class:`~origami_lab.rig.plant.Obstacle`).
+
+Both can be put and removed during a run: ``ser.set_payload(kg)``,
+``ser.set_obstacle(Obstacle | None)`` (``rig.serial`` through the driver).
 
 The truth, for scoring only, is declared as ``ser.truth_source`` (a
 :class:`~origami_lab.rig.truth.TruthSource` on the board's clock). Through the driver::
@@ -61,7 +71,7 @@ from serial.serialutil import PortNotOpenError, SerialException
 from origami_lab.geometry import even_tendon_angles
 from origami_lab.rig import urls
 from origami_lab.rig.firmware_model import FirmwareModel
-from origami_lab.rig.plant import Plant, PlantParams, amplified_sensor
+from origami_lab.rig.plant import Obstacle, Plant, PlantParams, amplified_sensor
 from origami_lab.rig.truth import TruthSource
 from origami_lab.rig.virtual import VirtualLine
 
@@ -71,6 +81,8 @@ OPTIONS = {
     "corrupt": urls.PROBABILITY,
     "disconnect_after": urls.TIME,
     "reset_on_open": urls.Option(0.0, urls.TIME.parse, urls.TIME.expected),
+    "load": urls.LOAD,
+    "obstacle": urls.OBSTACLE,
 }
 """The options ``mock://`` takes (:mod:`origami_lab.rig.urls` says what each means)."""
 _MAX_IDLE_STEP = 0.05
@@ -78,7 +90,26 @@ _MAX_IDLE_STEP = 0.05
 
 
 def _parse(url: str) -> dict:
-    return urls.parse_url(url, "mock", OPTIONS)[1]
+    opts = urls.parse_url(url, "mock", OPTIONS)[1]
+    _world_options(url, opts)
+    return opts
+
+
+def _world_options(url: str, opts: dict) -> None:
+    """``obstacle=`` text → :class:`Obstacle` in ``opts``, or the URL's error."""
+    if opts.get("obstacle") is not None:
+        try:
+            opts["obstacle"] = Obstacle.parse(opts["obstacle"])
+        except ValueError as e:
+            raise SerialException(f"{url}: obstacle: {e}") from None
+
+
+def apply_world(plant: Plant, opts: dict) -> None:
+    """Put the URL's payload (``load=``) and obstacle (``obstacle=``) on ``plant``."""
+    if opts.get("load"):
+        plant.set_payload(opts["load"])
+    if opts.get("obstacle") is not None:
+        plant.set_obstacle(opts["obstacle"])
 
 
 def plant_params(tendons: int = 3, chain: str = "paper", noise: float | None = None) -> PlantParams:
@@ -110,6 +141,7 @@ class Serial(VirtualLine):
         o = _parse(self._port)
         self.options = o
         self.plant = Plant(plant_params(o["tendons"], o["chain"], o["noise"]), seed=o["seed"])
+        apply_world(self.plant, o)
         seeds = np.random.SeedSequence([o["seed"], 0x6D6F636B]).spawn(3)
         self._rng_up, self._rng_down = (np.random.default_rng(s) for s in seeds[:2])
         board_id = int(np.random.default_rng(seeds[2]).integers(1, 2**32))
@@ -142,6 +174,18 @@ class Serial(VirtualLine):
         """
         with self._lock:
             return self.plant.snapshot()
+
+    def set_payload(self, mass: float, gravity=None) -> None:
+        """Hang ``mass`` [kg] on the tip from now on (0 removes it): the world, not a
+        truth; see :meth:`Plant.set_payload`. Taken under the simulation's lock."""
+        with self._lock:
+            self.plant.set_payload(mass, gravity)
+
+    def set_obstacle(self, obstacle) -> None:
+        """Put an :class:`Obstacle` (or its ``AXIS:OFFSET`` text) in the tip's way from
+        now on; None removes it (:meth:`Plant.set_obstacle`)."""
+        with self._lock:
+            self.plant.set_obstacle(Obstacle.parse(obstacle))
 
     # --------------------------------------------------------------- simulated time
 

@@ -37,6 +37,9 @@ URL options (all optional):
     Board time at 1× (default) or N× the wall clock; ``max`` runs the chip as fast as
     the host allows (several times real time when unloaded). Judge rates by the board's
     time stamps, never by the wall clock.
+``load=KG``, ``obstacle=AXIS:OFFSET``
+    A payload and an obstacle on the plant, as on ``mock://`` (also
+    ``ser.set_payload``, ``ser.set_obstacle`` during a run).
 ``plant=0``
     No plant: the ADC inputs stay at 0 V (set them with ``ser.harness.set_adc``).
 ``step_us=US``
@@ -564,12 +567,17 @@ OPTIONS = {
     "bootloader": urls.Option(0, urls.SEED.parse, "must be 0 or 1"),
     "app": urls.Option("firmware", urls.choice("firmware", "erased"), "must be firmware or erased"),
     "firmware": urls.Option(None, str, "a path to an ELF"),
+    "load": urls.LOAD,
+    "obstacle": urls.OBSTACLE,
 }
 """The options ``sim://`` takes (:mod:`origami_lab.rig.urls`)."""
 
 
 def _parse(url: str) -> dict:
+    from origami_lab.rig.protocol_mock import _world_options
+
     opts = urls.parse_url(url, "sim", OPTIONS)[1]
+    _world_options(url, opts)
     if opts["step_us"] < 10:
         raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
     if opts["bootloader"] and opts["board"] != "uno":
@@ -594,10 +602,12 @@ def board_plant(n_channels: int, options: dict):
     ``n_tendons == n_channels`` fits :class:`PlantLink`.
     """
     from origami_lab.rig.plant import Plant
-    from origami_lab.rig.protocol_mock import plant_params
+    from origami_lab.rig.protocol_mock import apply_world, plant_params
 
     params = plant_params(n_channels, chain=options["chain"], noise=options["noise"])
-    return Plant(params, seed=options["seed"])
+    plant = Plant(params, seed=options["seed"])
+    apply_world(plant, options)
+    return plant
 
 
 class Serial(serialposix.Serial):
@@ -658,6 +668,19 @@ class Serial(serialposix.Serial):
 
     def _update_rts_state(self) -> None:
         """RTS is not wired on the Uno (nor on a pty): nothing to do."""
+
+    def set_payload(self, mass: float, gravity=None) -> None:
+        """Hang ``mass`` [kg] on the coupled plant's tip (as ``mock://``'s)."""
+        with self.link.lock:
+            self.plant.set_payload(mass, gravity)
+
+    def set_obstacle(self, obstacle) -> None:
+        """Put an obstacle (or its ``AXIS:OFFSET`` text; None removes it) in the coupled
+        plant's way."""
+        from origami_lab.rig.plant import Obstacle
+
+        with self.link.lock:
+            self.plant.set_obstacle(Obstacle.parse(obstacle))
 
     def truth_now(self):
         """(lengths (n,), Config, tip (3,)) of the coupled plant now (as ``mock://``'s)."""

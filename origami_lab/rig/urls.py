@@ -88,6 +88,11 @@ TENDONS = Option(wire.N_CHANNELS, _whole(3),
                  f"must be a whole number of tendons in [3, {wire.MAX_CHANNELS}]")  # fmt: skip
 PROBABILITY = Option(0.0, _probability, "is a probability in [0, 1]")
 TIME = Option(None, _number(0.0), "must be a time >= 0 [s]")
+LOAD = Option(0.0, _number(0.0), "must be a payload mass >= 0 [kg]")
+OBSTACLE = Option(None, str, "is AXIS:OFFSET, e.g. x:0.02 (AXIS: x, y, z, -x, -y, -z; OFFSET [m])")
+"""``load=KG`` and ``obstacle=AXIS:OFFSET``: a payload on the tip and a plane the tip
+cannot pass (:meth:`origami_lab.rig.plant.Plant.set_payload`,
+:class:`origami_lab.rig.plant.Obstacle`), for the simulated rigs that have a plant."""
 COMMON = {"seed": SEED, "speed": SPEED, "noise": NOISE, "chain": CHAIN, "tendons": TENDONS}
 """The options that mean the same on every simulated rig (module docstring)."""
 
