@@ -75,6 +75,10 @@ class SensingParams:
         constants, long enough for a travel well above the length noise.
     contact_window : float
         Window of the contact test [s], evaluated every ``hop``. Assumption: 0.25 s.
+    contact_window_max : float
+        A tendon too slow to travel ``min_travel`` (or 3 ADC counts) in
+        ``contact_window`` is tested on windows twice, four times … as long, up to this
+        [s]. Assumption: 1 s (the paper's chain at the cyclic protocol's speeds).
     hop : float
         Time between two contact tests [s]. Assumption: 0.05 s.
     edge : float
@@ -107,6 +111,7 @@ class SensingParams:
     gravity: tuple[float, float, float] = (0.0, 0.0, STANDARD_GRAVITY)
     window: float = 0.5
     contact_window: float = 0.25
+    contact_window_max: float = 1.0
     hop: float = 0.05
     edge: float = 0.05
     duty_margin: float = 0.02
@@ -119,7 +124,8 @@ class SensingParams:
     min_windows: int = 8
 
     def __post_init__(self) -> None:
-        for name in ("window", "contact_window", "hop", "edge", "min_travel", "memory"):
+        for name in ("window", "contact_window", "contact_window_max", "hop", "edge",
+                     "min_travel", "memory"):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not 2 * self.edge < min(self.window, self.contact_window):
@@ -174,10 +180,10 @@ def load_sensitivity(lengths, geometry: ManipulatorGeometry, gravity, h: float =
     """
     lengths = np.asarray(lengths, dtype=float)
     n = lengths.shape[-1]
-    probe = lengths[..., None, :] - h * np.concatenate([np.zeros((1, n)), np.eye(n)])
+    probe = lengths[..., None, :] + h * np.concatenate([np.eye(n), -np.eye(n)])
     cfg = kinematics.tendons_to_config(probe, geometry)
     tip = kinematics.tip_position(cfg, geometry.n_links)
-    jac = (tip[..., :1, :] - tip[..., 1:, :]) / h  # (..., n, 3): ∂tip/∂l_i
+    jac = (tip[..., :n, :] - tip[..., n:, :]) / (2 * h)  # (..., n, 3): ∂tip/∂l_i
     return np.maximum(jac @ np.asarray(gravity, dtype=float), 0.0)
 
 
@@ -298,7 +304,8 @@ class PayloadContactDetector:
         return cum
 
     def _append(self, t, lengths, duties, limits, cum) -> None:
-        keep_s = max(self.params.window, self.params.contact_window) + 1.0
+        p = self.params
+        keep_s = max(p.window, p.contact_window, p.contact_window_max) + 1.0
         new = {"t": t, "l": lengths, "u": duties, "lim": limits, "cum": cum}
         if not self._buf:
             self._buf = {k: v.copy() for k, v in new.items()}
@@ -347,14 +354,20 @@ class PayloadContactDetector:
 
     def _contact(self, t_end: float) -> list[Event]:
         p = self.params
-        w = self._window(t_end, p.contact_window)
-        if w is None:
-            return []
-        valid, dl, predicted, _, _ = w
-        out = []
         least = max(p.min_travel, 3 * self.resolution)
-        for i in np.flatnonzero(valid & (np.abs(predicted) >= least)):
-            ratio = float(dl[i] / predicted[i])
+        ratios = np.full(self.n, np.nan)  # from the shortest window that can tell
+        length = p.contact_window
+        while length <= p.contact_window_max * (1 + 1e-9) and np.isnan(ratios).any():
+            w = self._window(t_end, length)
+            if w is None:
+                break
+            valid, dl, predicted, _, _ = w
+            fresh = np.isnan(ratios) & valid & (np.abs(predicted) >= least)
+            ratios[fresh] = dl[fresh] / predicted[fresh]
+            length *= 2
+        out = []
+        for i in np.flatnonzero(~np.isnan(ratios)):
+            ratio = float(ratios[i])
             if not self.in_contact[i] and ratio < p.contact_ratio:
                 self.in_contact[i] = True
                 out.append(Event(float(t_end), "contact", int(i) + 1, ratio))
@@ -457,13 +470,58 @@ def watch(rig, schedule, estimator: Estimator, *, detector: PayloadContactDetect
                  np.array(estimates))  # fmt: skip
 
 
+def watch_on_mock(url: str = "mock://?seed=1&speed=max&chain=amplified", cycles: float = 2.0,
+                  actions: Sequence[tuple[float, str, Callable]] = (), *,
+                  params: SensingParams | None = None, rate_hz: float = 100.0):  # fmt: skip
+    """:func:`watch` the paper's cyclic protocol (``cycles`` periods of 16 s) on a
+    simulated rig, and return ``(Watch, truth)`` with the truth at every sample.
+
+    The length maps invert the plant's own threads (:func:`~origami_lab.calibration.
+    thread_maps`: a perfect calibration, so that the figures are the detector's, not a
+    calibration's); the estimator filters at 2 Hz for the controller. For benchmarks,
+    tests and the notebook; a real rig needs its own calibration and :func:`watch`.
+    """
+    from origami_lab import calibration, rig, schedules
+
+    with rig.open_rig(url) as r:
+        plant = r.serial.plant
+        g = plant.params.body.geometry
+        maps = calibration.thread_maps(plant.tendons, (g.min_tendon_length, g.rest_length))
+        est = Estimator(r.chain, maps, g, fs_hz=rate_hz)
+        detector = PayloadContactDetector(est, params)
+        w = watch(r, schedules.cyclic(cycles=cycles, geometry=g), est, detector=detector,
+                  actions=actions)  # fmt: skip
+        return w, r.truth(w.samples["t"])
+
+
+def touches(truth, obstacle, after: float = -math.inf, tolerance: float = 1e-4) -> list:
+    """The stretches ``(start, end)`` of board time [s] during which the true tip touched
+    ``obstacle`` (within ``tolerance`` [m]) after ``after``, from a
+    :class:`~origami_lab.rig.truth.Truth` sampled over the run (``rig.truth(samples["t"])``).
+    For scoring a detector only."""
+    t = np.asarray(truth.t, dtype=float)
+    hit = (t > after) & (obstacle.penetration(truth.tip) > -tolerance)
+    edges = np.diff(np.concatenate([[0], hit.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(t[a]), float(t[b])) for a, b in zip(starts, ends, strict=True)]
+
+
+def first_touch(truth, obstacle, after: float = -math.inf, tolerance: float = 1e-4) -> float:
+    """Board time [s] of the first of :func:`touches`; inf if the tip never touched."""
+    found = touches(truth, obstacle, after, tolerance)
+    return found[0][0] if found else math.inf
+
+
 __all__ = [
     "Event",
     "PayloadContactDetector",
     "SensingParams",
     "Watch",
+    "first_touch",
     "free_speed",
     "length_per_count",
     "load_sensitivity",
+    "touches",
     "watch",
+    "watch_on_mock",
 ]

@@ -590,8 +590,9 @@ class Plant:
 
         Its weight ``F = mass · gravity`` [N] acts on the tip. By virtual work, tendon i
         carries the tension ``T_i = max(0, F · ∂tip/∂l_i)`` [N] (∂tip/∂l_i of the body's
-        true, uneven tip, by finite differences): the share of the weight that would
-        lengthen it; a tendon the weight would shorten goes slack. Its motor then sees
+        true, uneven tip): the share of the weight that would
+        lengthen it; a tendon the weight would shorten goes slack (central differences
+        of 10 µm, the Jacobian kept while no tendon moves 0.5 mm). Its motor then sees
         the torque ``T_i · r`` [N·m] (``r``: the pulley radius) and turns as if driven by
         the duty ``u_i − T_i r / stall_torque`` (:class:`MotorParams`): it needs more
         duty to pull at the same speed, pulls slower and releases faster under the same
@@ -737,11 +738,9 @@ class _World:
         c = self._cache
         now = plant._l
         if "at" not in c or max(abs(a - b) for a, b in zip(now, c["at"], strict=True)) > 5e-4:
-            h = 1e-5
-            base = np.array(now)
-            probe = np.vstack([base, base - h * np.eye(plant.n_tendons)])
-            tips = plant._tip_now(probe)
-            jac = (tips[0] - tips[1:]) / h  # ∂tip/∂l_i, (n, 3)
+            h, eye = 1e-5, np.eye(plant.n_tendons)
+            tips = plant._tip_now(np.vstack([np.array(now) + h * eye, np.array(now) - h * eye]))
+            jac = (tips[: plant.n_tendons] - tips[plant.n_tendons :]) / (2 * h)  # ∂tip/∂l_i
             c["at"], c["t"] = list(now), np.maximum(jac @ self.payload, 0.0).tolist()
         return c["t"]
 
