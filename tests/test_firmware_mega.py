@@ -189,3 +189,14 @@ def test_the_mega_has_no_simulated_bootloader():
     """bootloader=1 is the Uno's Optiboot: refused on the Mega, with the reason."""
     with pytest.raises(rig.RigError, match="Optiboot"):
         rig.open_rig("sim://?board=mega&bootloader=1")
+
+
+def test_the_mega_plant_takes_a_payload_and_an_obstacle(built):
+    """``load=`` and ``obstacle=`` reach the coupled plant: six tendons share the weight."""
+    with open_mega("speed=max&load=0.1&obstacle=x:0.02") as r:
+        plant = r.serial.plant
+        np.testing.assert_allclose(plant.tensions(), 0.1 * 9.81 / N, rtol=1e-4)
+        assert plant.obstacle is not None and plant.obstacle.offset == 0.02
+        r.serial.set_payload(0.0)
+        r.serial.set_obstacle(None)
+        assert not plant.tensions().any() and plant.obstacle is None

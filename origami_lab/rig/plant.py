@@ -8,6 +8,10 @@ Signal path, one stage per parameter class::
       ─► ThreadParams: R_i = ohm/m·l + lead (per tendon), play hysteresis, thermal drift
       ─► SensorParams: the bridge + ADC chain of :mod:`origami_lab.bridge` ─► counts (n)
 
+A payload on the tip (:meth:`Plant.set_payload`) loads the motors through the tendons'
+tensions; an :class:`Obstacle` stops the tendons that would push the tip through it.
+Neither changes a thread's resistance at a given length.
+
 The trackers that watch the tip and the tendons (motion capture, video) are in
 :mod:`origami_lab.rig.trackers`; they watch the truth a simulated port declares
 (:class:`origami_lab.rig.truth.TruthSource`).
@@ -496,7 +500,8 @@ class Plant:
         ]
         gaps = [g for g in gaps if g > 0]
         if not gaps:
-            return math.inf if not any(self._w) and not any(self._driven) else resolution
+            still = not any(self._w) and not any(self._driven) and self._world is None
+            return math.inf if still else resolution  # a payload may turn a motor back
         return max(resolution, min(gaps) / v_max)
 
     def limit_list(self) -> list[int]:
