@@ -4,7 +4,8 @@ The paper's last step ("incorporating exteroceptive effects using the same sensi
 mechanism ... handling payloads and interacting with contacts") without a new sensor.
 
 **Which signal carries it.** Not the threads' resistance: it does not change with the
-tendon's tension (the paper measured 3.7281 ± 0.0039 Ω under 0–10 N, Sec. III-B), so a
+tendon's tension (the paper measured 3.7281 ± 0.0039 Ω under 0–10 N, Sec. III-B;
+:func:`origami_lab.calibration.force_independence` checks a measurement of it), so a
 thread reads the same length whatever it holds. A force shows in the *motion* instead:
 the gear motor's speed falls linearly with its load torque (its speed-torque line), so a
 tendon holding an extra tension T moves as if its duty were ``u − T r / τ_stall``
@@ -23,6 +24,14 @@ it with how far the lengths (from the resistances, through the length maps) did 
   windows and tendons, with a forgetting memory of ``memory`` s, and its standard error
   comes from the residuals: a payload is flagged once m exceeds both ``load_threshold``
   and ``sigmas`` standard errors.
+
+**How small a payload.** The gearmotor is strong for this tube: 0.49 N·m stalls it, 82 N
+of tension on the 6 mm pulley, so 10 g hanging from a straight tube (33 mN per tendon)
+costs each motor 4·10⁻⁴ of duty, and a 0.5 s window of motion shifts the travel by
+14 µm. The fit averages that over many windows: with the amplified readout (0.13 mm per
+count) the mock gives a free-run spread of about 5 g and flags 50 g in about 14 s; the
+paper's chain (1.9 mm per count) spreads by about 80 g and flags none of 20–200 g in the
+64 s after it is hung on (``benchmarks/sensing.py``).
 
 Online: feed samples as they arrive, :meth:`PayloadContactDetector.update` returns the
 events they complete::
@@ -171,7 +180,7 @@ def free_speed(duty, motor: MotorParams) -> np.ndarray:
 
 
 def load_sensitivity(lengths, geometry: ManipulatorGeometry, gravity, h: float = 1e-5):
-    """``max(0, g · ∂tip/∂l_i)`` [m/s² per m/m]: tendon i's tension per kilogram of payload [N/kg].
+    """``max(0, g · ∂tip/∂l_i)``: tendon i's tension per kilogram of payload [N/kg], (..., n).
 
     Virtual work: a payload m at the tip under gravity g loads tendon i with
     ``m · g · ∂tip/∂l_i`` when that is positive (the weight would lengthen it), none

@@ -91,11 +91,11 @@ _MAX_IDLE_STEP = 0.05
 
 def _parse(url: str) -> dict:
     opts = urls.parse_url(url, "mock", OPTIONS)[1]
-    _world_options(url, opts)
+    world_options(url, opts)
     return opts
 
 
-def _world_options(url: str, opts: dict) -> None:
+def world_options(url: str, opts: dict) -> None:
     """``obstacle=`` text → :class:`Obstacle` in ``opts``, or the URL's error."""
     if opts.get("obstacle") is not None:
         try:

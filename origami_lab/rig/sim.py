@@ -574,10 +574,10 @@ OPTIONS = {
 
 
 def _parse(url: str) -> dict:
-    from origami_lab.rig.protocol_mock import _world_options
+    from origami_lab.rig.protocol_mock import world_options
 
     opts = urls.parse_url(url, "sim", OPTIONS)[1]
-    _world_options(url, opts)
+    world_options(url, opts)
     if opts["step_us"] < 10:
         raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
     if opts["bootloader"] and opts["board"] != "uno":
@@ -671,7 +671,7 @@ class Serial(serialposix.Serial):
 
     def set_payload(self, mass: float, gravity=None) -> None:
         """Hang ``mass`` [kg] on the coupled plant's tip (as ``mock://``'s)."""
-        with self.link.lock:
+        with self._plant_lock():
             self.plant.set_payload(mass, gravity)
 
     def set_obstacle(self, obstacle) -> None:
@@ -679,14 +679,17 @@ class Serial(serialposix.Serial):
         plant's way."""
         from origami_lab.rig.plant import Obstacle
 
-        with self.link.lock:
+        with self._plant_lock():
             self.plant.set_obstacle(Obstacle.parse(obstacle))
+
+    def _plant_lock(self):
+        if self.plant is None:
+            raise SerialException(f"{self._port}: no plant is coupled (plant=0)")
+        return self.link.lock
 
     def truth_now(self):
         """(lengths (n,), Config, tip (3,)) of the coupled plant now (as ``mock://``'s)."""
-        if self.plant is None:
-            raise SerialException(f"{self._port}: no plant is coupled (plant=0)")
-        with self.link.lock:
+        with self._plant_lock():
             return self.plant.snapshot()
 
     def close(self) -> None:
