@@ -122,7 +122,7 @@ def test_limit_inputs_of_all_six_channels(built):
     with open_mega(keepalive=True) as r:
         h = r.serial.harness
         r.start_stream(100)
-        r.set_motors(np.full(N, 0.5))
+        r.set_motors(np.full(N, 0.5), hold=10.0)  # no lapse during the six checks
         assert h.wait_for(lambda: all(m.in1 == 1 for m in h.motors), WAIT)
         for k in range(N):
             h.set_limit(k + 1, True)
