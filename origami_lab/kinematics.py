@@ -39,7 +39,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from origami_lab.geometry import ManipulatorGeometry, check_tendon_angles, even_tendon_angles
+from origami_lab.geometry import (
+    ManipulatorGeometry,
+    StackGeometry,
+    check_tendon_angles,
+    even_tendon_angles,
+)
 
 _SQRT3 = np.sqrt(3.0)
 
@@ -368,11 +373,19 @@ def backbone(cfg: Config, n_links: int) -> np.ndarray:
     sp, cp = np.sin(phi), np.cos(phi)
     s = reach * np.sin(j * a)
     origin = np.stack([s * cp, s * sp, reach * np.cos(j * a)], axis=-1)
-    # Rotation by alpha about k = (−sin φ, cos φ, 0) (Rodrigues), = Rz(φ)·Ry(alpha)·Rz(−φ).
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    one = 1.0 - ca
     shape = np.broadcast_shapes(origin.shape[:-1])
     frames = np.zeros((*shape, 4, 4))
+    _tilt_into(frames, sp, cp, alpha)
+    frames[..., :3, 3] = origin
+    frames[..., 3, 3] = 1.0
+    return frames
+
+
+def _tilt_into(frames: np.ndarray, sp, cp, alpha) -> None:
+    """Write into ``frames[..., :3, :3]`` the rotation by ``alpha`` about
+    k = (−sin φ, cos φ, 0) (Rodrigues), = Rz(φ)·Ry(alpha)·Rz(−φ); ``sp, cp`` = sin φ, cos φ."""
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    one = 1.0 - ca
     frames[..., 0, 0] = ca + sp * sp * one
     frames[..., 0, 1] = -sp * cp * one
     frames[..., 0, 2] = cp * sa
@@ -382,9 +395,6 @@ def backbone(cfg: Config, n_links: int) -> np.ndarray:
     frames[..., 2, 0] = -cp * sa
     frames[..., 2, 1] = -sp * sa
     frames[..., 2, 2] = ca
-    frames[..., :3, 3] = origin
-    frames[..., 3, 3] = 1.0
-    return frames
 
 
 def tendon_paths(cfg: Config, geometry: ManipulatorGeometry) -> np.ndarray:
@@ -433,3 +443,313 @@ def sample_workspace(
     lengths = rng.uniform(g.min_tendon_length, g.rest_length, size=(int(n), g.n_tendons))
     cfg = tendons_to_config(lengths, g)
     return cfg, tip_position(cfg, g.n_links)
+
+
+# ---------------------------------------------------------------------------------------
+# Stacks of modules (issue 14). A stack's configuration is one Config whose fields have a
+# trailing module axis: ``cfgs.L[..., k]`` is module k's (0-based, base first).
+# ---------------------------------------------------------------------------------------
+
+
+def as_stack(geometry) -> StackGeometry:
+    """``geometry`` as a :class:`~origami_lab.geometry.StackGeometry`: a stack is returned
+    as it is, one :class:`ManipulatorGeometry` becomes a one-module stack, None the paper's."""
+    if geometry is None:
+        return StackGeometry()
+    if isinstance(geometry, StackGeometry):
+        return geometry
+    if isinstance(geometry, ManipulatorGeometry):
+        return StackGeometry((geometry,))
+    raise ValueError(
+        f"expected a StackGeometry or ManipulatorGeometry, got {type(geometry).__name__}"
+    )
+
+
+def _stack_configs(cfgs, stack: StackGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``cfgs`` checked as a stack's: fields with a last axis of ``n_modules``."""
+    L, phi, theta = _config_arrays(cfgs)
+    L, phi, theta = np.broadcast_arrays(L, phi, theta)
+    if L.ndim == 0 or L.shape[-1] != stack.n_modules:
+        raise ValueError(
+            f"a stack of {stack.n_modules} module(s) needs Config fields with a last axis of "
+            f"{stack.n_modules} (one per module), got shape {L.shape}"
+        )
+    return L, phi, theta
+
+
+def segment_transform(cfg: Config, n_links: int | None = None) -> np.ndarray:
+    """Homogeneous transform (..., 4, 4) from a module's base to its top plate.
+
+    The rotation tilts by θ toward φ with no torsion (as :func:`backbone`'s last frame);
+    the translation is the tip of eq. (2)'s ``n_links`` links (:func:`tip_position`), or,
+    with ``n_links=None``, of the exact arc (:func:`arc_tip_position`).
+    """
+    L, phi, theta = np.broadcast_arrays(*_config_arrays(cfg))
+    cfg = Config(L, phi, theta)
+    origin = arc_tip_position(cfg) if n_links is None else tip_position(cfg, n_links)
+    out = np.zeros((*L.shape, 4, 4))
+    _tilt_into(out, np.sin(phi), np.cos(phi), theta)
+    out[..., :3, 3] = origin
+    out[..., 3, 3] = 1.0
+    return out
+
+
+def _plate(stack: StackGeometry) -> np.ndarray:
+    p = np.eye(4)
+    p[2, 3] = stack.plate_thickness
+    return p
+
+
+def stack_frames(cfgs: Config, geometry, *, arc: bool = False) -> np.ndarray:
+    """Frames (..., n_modules + 1, 4, 4) of the stack's base and of each module's top.
+
+    Frame 0 is the base (identity); frame k is module k's top plate: the composition
+    ``T_1 · P · T_2 · P ⋯ T_k`` of the modules' :func:`segment_transform` (eq. (2)'s links,
+    each module's own ``n_links``; the exact arcs with ``arc=True``) and the plates ``P``
+    between them (a translation by ``plate_thickness`` along the local z).
+    With one module, frame 1 is :func:`segment_transform` of that module exactly.
+    """
+    stack = as_stack(geometry)
+    L, phi, theta = _stack_configs(cfgs, stack)
+    out = np.zeros((*L.shape[:-1], stack.n_modules + 1, 4, 4))
+    out[...] = np.eye(4)
+    plate = _plate(stack)
+    for k, m in enumerate(stack.modules):
+        t = segment_transform(
+            Config(L[..., k], phi[..., k], theta[..., k]), None if arc else m.n_links
+        )
+        out[..., k + 1, :, :] = t if k == 0 else out[..., k, :, :] @ plate @ t
+    return out
+
+
+def stack_tip_position(cfgs: Config, geometry, *, arc: bool = False) -> np.ndarray:
+    """Tip of the stack [m], shape (..., 3): the origin of :func:`stack_frames`' last frame.
+
+    With one module it equals :func:`tip_position` (or :func:`arc_tip_position`) exactly.
+    """
+    return stack_frames(cfgs, geometry, arc=arc)[..., -1, :3, 3]
+
+
+def stack_backbone(cfgs: Config, geometry) -> np.ndarray:
+    """Link frames over the whole stack, shape (..., 1 + Σ n_links, 4, 4).
+
+    Frame 0 is the base; then module 1's :func:`backbone` frames 1 … n_1, module 2's
+    frames 1 … n_2 carried by module 1's top (and the plate: with a plate, module k's
+    first link starts ``plate_thickness`` above module k − 1's top), and so on. With one
+    module it equals :func:`backbone` exactly.
+    """
+    stack = as_stack(geometry)
+    L, phi, theta = _stack_configs(cfgs, stack)
+    tops = stack_frames(cfgs, stack)
+    plate = _plate(stack)
+    parts = []
+    for k, m in enumerate(stack.modules):
+        local = backbone(Config(L[..., k], phi[..., k], theta[..., k]), m.n_links)
+        if k == 0:
+            parts.append(local)
+        else:
+            base = tops[..., k, :, :] @ plate
+            parts.append(base[..., None, :, :] @ local[..., 1:, :, :])
+    return np.concatenate(parts, axis=-3)
+
+
+def stack_tendon_paths(cfgs: Config, geometry) -> np.ndarray:
+    """Where each tendon of the stack passes through each frame of :func:`stack_backbone`
+    [m], shape (..., 1 + Σ n_links, n_tendons, 3); NaN in the frames above a tendon's end.
+
+    A tendon sits at its own angle β and radius (its module's ``d``) in every frame it
+    passes (the routing of :class:`~origami_lab.geometry.StackGeometry`). With one module
+    this is :func:`tendon_paths`.
+    """
+    stack = as_stack(geometry)
+    frames = stack_backbone(cfgs, stack)
+    beta = np.asarray(stack.tendon_angles)
+    r = np.asarray(stack.tendon_radii)
+    holes = np.zeros((stack.n_tendons, 4))
+    holes[:, 0], holes[:, 1], holes[:, 3] = r * np.cos(beta), r * np.sin(beta), 1.0
+    out = np.einsum("...ij,tj->...ti", frames, holes)[..., :3]
+    ends = np.cumsum([m.n_links for m in stack.modules])  # last frame of each module
+    last = ends[np.asarray(stack.tendon_module)]
+    above = np.arange(frames.shape[-3])[:, None] > last[None, :]
+    return np.where(above[..., None], np.nan, out)
+
+
+def stack_tendon_matrix(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """The stack's tendon lengths as a linear map of its bend coordinates.
+
+    Returns ``(A, c)``, A of shape (n_tendons, 3·n_modules) and c (n_tendons,), with
+    ``lengths = A @ q + c`` for ``q = (L_1, u_1, v_1, L_2, u_2, v_2, …)``,
+    ``u = θ cos φ``, ``v = θ sin φ`` (:func:`bend_coordinates`): a tendon ending at module
+    k's top spans ``L_m − r (u_m cos β + v_m sin β)`` in each module m ≤ k, and
+    ``c = (k − 1)·plate_thickness`` of plates.
+    """
+    stack = as_stack(geometry)
+    A = np.zeros((stack.n_tendons, 3 * stack.n_modules))
+    beta = np.asarray(stack.tendon_angles)
+    r = np.asarray(stack.tendon_radii)
+    for t, k in enumerate(stack.tendon_module):
+        for m in range(k + 1):
+            A[t, 3 * m : 3 * m + 3] = 1.0, -r[t] * np.cos(beta[t]), -r[t] * np.sin(beta[t])
+    c = np.asarray(stack.tendon_module, dtype=float) * stack.plate_thickness
+    return A, c
+
+
+def bend_coordinates(cfgs: Config) -> np.ndarray:
+    """Configuration(s) → ``q`` (..., 3·M): ``(L, θ cos φ, θ sin φ)`` per module, in order.
+
+    Unlike (φ, θ), these are smooth through the straight tube, and the tendon lengths
+    are linear in them (:func:`stack_tendon_matrix`). The fields' last axis is the module
+    axis; a one-module Config of scalars gives (3,).
+    """
+    L, phi, theta = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in cfgs))
+    if L.ndim == 0:
+        L, phi, theta = L[None], phi[None], theta[None]
+    q = np.stack([L, theta * np.cos(phi), theta * np.sin(phi)], axis=-1)
+    return q.reshape(*q.shape[:-2], -1)
+
+
+def config_from_coordinates(q) -> Config:
+    """Inverse of :func:`bend_coordinates`: ``q`` (..., 3·M) → Config with fields (..., M).
+
+    φ = 0 where the module is straight, never NaN.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] % 3:
+        raise ValueError(
+            f"bend coordinates need a last axis of 3 per module (L, u, v), got shape {q.shape}"
+        )
+    q = q.reshape(*q.shape[:-1], -1, 3)
+    L, u, v = q[..., 0], q[..., 1], q[..., 2]
+    return Config(L, np.arctan2(v, u), np.hypot(u, v))
+
+
+def stack_config_to_tendons(cfgs: Config, geometry) -> np.ndarray:
+    """The stack's configurations → its tendon lengths [m], shape (..., n_tendons).
+
+    Tendon t, ending at module k's top at angle β and radius r:
+    ``l = Σ_{m ≤ k} (L_m − r θ_m cos(β − φ_m)) + (k − 1)·plate_thickness``
+    (the routing of :class:`~origami_lab.geometry.StackGeometry`). With one module this
+    is :func:`config_to_tendons`.
+
+    Raises
+    ------
+    ValueError
+        If a tendon would need a non-positive length.
+    """
+    stack = as_stack(geometry)
+    L, phi, theta = _stack_configs(cfgs, stack)
+    beta = np.asarray(stack.tendon_angles)
+    r = np.asarray(stack.tendon_radii)
+    owner = np.asarray(stack.tendon_module)
+    # Segment of every tendon in every module (..., M, n_tendons), kept where m ≤ owner.
+    seg = L[..., :, None] - r * theta[..., :, None] * np.cos(beta - phi[..., :, None])
+    spans = np.arange(stack.n_modules)[:, None] <= owner[None, :]
+    lengths = np.where(spans, seg, 0.0).sum(axis=-2) + owner * stack.plate_thickness
+    _check_positive_tendons(lengths, "this configuration needs tendon lengths that")
+    return lengths
+
+
+def stack_tendons_to_configs(lengths, geometry) -> Config:
+    """The stack's tendon lengths [m] (..., n_tendons) → its configurations, base up.
+
+    Module 1 comes from its own tendons by eq. (3) (:func:`tendons_to_config`). For each
+    module above, the lower modules' share of its tendons (their arcs at each tendon's
+    angle and radius, and the plates) is subtracted, and eq. (3) is applied to what is
+    left, the tendons' segments in that module.
+
+    Assumption: the tendons passing through a module are taut and follow its arc at
+    their hole's radius (PCC in every module, no slack, no stretch), so each module's
+    configuration, once known, fixes the passing tendons' share exactly.
+
+    Returns
+    -------
+    Config
+        Fields of shape (..., n_modules). With one module, :func:`tendons_to_config`'s
+        values with a trailing axis of 1.
+    """
+    stack = as_stack(geometry)
+    lengths = _checked_lengths(lengths)
+    if lengths.shape[-1] != stack.n_tendons:
+        raise ValueError(
+            f"tendon lengths need a last axis of {stack.n_tendons} (the stack's tendons, "
+            f"module by module), got {lengths.shape[-1]}"
+        )
+    below = np.zeros(lengths.shape)  # lower modules' share of each tendon
+    owner = np.asarray(stack.tendon_module)
+    beta = np.asarray(stack.tendon_angles)
+    r = np.asarray(stack.tendon_radii)
+    Ls, phis, thetas = [], [], []
+    for k, m in enumerate(stack.modules):
+        own = stack.module_tendons(k)
+        seg = lengths[..., own] - below[..., own] - k * stack.plate_thickness
+        if np.any(~(seg > 0)):
+            bad = tuple(np.argwhere(~(seg > 0))[0])
+            have = float(lengths[..., own][bad]) * 1e3
+            taken = float(below[..., own][bad] + k * stack.plate_thickness) * 1e3
+            raise ValueError(
+                f"tendon {own.start + bad[-1] + 1} (module {k + 1}) is {have:.2f} mm long, "
+                f"shorter than the {taken:.2f} mm the modules below take of it: lengths "
+                "inconsistent with this stack's routing"
+            )
+        cfg = tendons_to_config(seg, m)
+        Ls.append(cfg.L)
+        phis.append(cfg.phi)
+        thetas.append(cfg.theta)
+        upper = owner > k
+        share = cfg.L[..., None] - r * cfg.theta[..., None] * np.cos(beta - cfg.phi[..., None])
+        below = below + np.where(upper, share, 0.0)
+    return Config(np.stack(Ls, -1), np.stack(phis, -1), np.stack(thetas, -1))
+
+
+def sample_stack_workspace(
+    geometry=None,
+    n: int = 10_000,
+    rng: np.random.Generator | int | None = None,
+) -> tuple[Config, np.ndarray]:
+    """Sample the stack's reachable workspace.
+
+    Each module's own segment lengths are drawn uniformly in
+    ``[rest_length − stroke, rest_length]`` (module by module from ``rng``); draws whose
+    tendons (spanning the modules below) leave their travel
+    ``[rest − stroke, rest]`` (:attr:`StackGeometry.min_tendon_lengths`,
+    :attr:`~StackGeometry.rest_lengths`) are rejected, so the samples are uniform over the
+    reachable set. With one module no draw is rejected and the result equals
+    :func:`sample_workspace`'s for the same ``rng``.
+
+    Returns
+    -------
+    (Config, ndarray of shape (n, 3))
+        Configurations with fields (n, n_modules), and the tips [m] (eq. (2) per module).
+    """
+    stack = as_stack(geometry)
+    if int(n) != n or n < 1:
+        raise ValueError(f"n (number of samples) must be an integer >= 1, got {n!r}")
+    rng = np.random.default_rng(rng)
+    A, c = stack_tendon_matrix(stack)
+    lo, hi = stack.min_tendon_lengths, stack.rest_lengths
+    kept, need, drawn, accepted = [], int(n), 0, 0
+    while need > 0:
+        # Batches sized on the acceptance so far (all of it with one module; about 12 %
+        # with two, 0.5 % with three modules of the paper's: the upper tendons' travel).
+        rate = 1.0 if drawn == 0 else max(accepted / drawn, 1e-4)
+        batch = need if drawn == 0 else int(min(2**18, max(1024, 1.2 * need / rate)))
+        if drawn > 10**8:  # pragma: no cover - a stack whose travel admits almost no bend
+            raise ValueError(
+                f"the stack's travel admits almost no configuration ({accepted} of {drawn} "
+                "draws): check the modules' strokes"
+            )
+        cfg = [
+            tendons_to_config(
+                rng.uniform(m.min_tendon_length, m.rest_length, size=(batch, m.n_tendons)), m
+            )
+            for m in stack.modules
+        ]
+        cfgs = Config(*(np.stack([x[i] for x in cfg], -1) for i in range(3)))
+        lengths = bend_coordinates(cfgs) @ A.T + c
+        ok = np.all((lengths >= lo - 1e-12) & (lengths <= hi + 1e-12), axis=-1)
+        kept.append(Config(*(x[ok] for x in cfgs)))
+        drawn += batch
+        accepted += int(ok.sum())
+        need -= int(ok.sum())
+    cfgs = Config(*(np.concatenate([x[i] for x in kept])[: int(n)] for i in range(3)))
+    return cfgs, stack_tip_position(cfgs, stack)
