@@ -35,6 +35,7 @@ here ``Config.L`` is the current length (the mean of the tendons), i.e. the pape
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -753,3 +754,437 @@ def sample_stack_workspace(
         need -= int(ok.sum())
     cfgs = Config(*(np.concatenate([x[i] for x in kept])[: int(n)] for i in range(3)))
     return cfgs, stack_tip_position(cfgs, stack)
+
+
+# ---------------------------------------------------------------------------------------
+# Jacobian and tip-space inverse kinematics (issue 14).
+# ---------------------------------------------------------------------------------------
+
+#: Below this |x| the even functions of :func:`_tau` and :func:`_one_minus_sinc_over_sq`
+#: use their series; the first omitted term is under 1e-15 relative there, and above it
+#: the direct forms lose at most about 1e-13 to cancellation.
+_SERIES_BELOW = 0.1
+
+
+def _tau(x):
+    """``sinc'(x)/x = (cos x − sinc x)/x²`` [1], even, −1/3 at 0."""
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SERIES_BELOW
+    safe = np.where(small, 1.0, x)
+    x2 = x * x
+    series = -1 / 3 + x2 / 30 - x2 * x2 / 840 + x2**3 / 45360
+    return np.where(small, series, (np.cos(safe) - np.sin(safe) / safe) / (safe * safe))
+
+
+def _one_minus_sinc_over_sq(x):
+    """``(1 − sinc x)/x² = (x − sin x)/x³`` [1], even, 1/6 at 0."""
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SERIES_BELOW
+    safe = np.where(small, 1.0, x)
+    x2 = x * x
+    series = 1 / 6 - x2 / 120 + x2 * x2 / 5040 - x2**3 / 362880
+    return np.where(small, series, (1.0 - np.sin(safe) / safe) / (safe * safe))
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices of (..., 3) vectors."""
+    out = np.zeros((*w.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def _segment_jacobian(L, u, v, n_links: int | None):
+    """∂p/∂(L, u, v) (..., 3, 3) of a module's tip p in its base frame, and the right
+    Jacobian J_r (..., 3, 3) of its rotation exp([ω]×), ω = (−v, u, 0).
+
+    ``p = L·(g u, g v, h)`` with ``g = ½ sinc²(θ/2)/sinc(θ/2n)``, ``h = sinc θ/sinc(θ/2n)``
+    (eq. (2) in closed form; sinc(θ/2n) → 1 for the arc, ``n_links=None``).
+    """
+    theta = np.hypot(u, v)
+    half = 0.5 * theta
+    if n_links is None:
+        s_n, t_n, inv4n2 = 1.0, 0.0, 0.0
+    else:
+        a = theta / (2 * n_links)
+        s_n, t_n, inv4n2 = _sinc(a), _tau(a), 1.0 / (4 * n_links**2)
+    s_h, s_1 = _sinc(half), _sinc(theta)
+    g = 0.5 * s_h * s_h / s_n
+    h = s_1 / s_n
+    # g'(θ)/θ and h'(θ)/θ, from sinc'(x) = x·τ(x).
+    G = 0.5 * (s_h * _tau(half) / (2 * s_n) - s_h * s_h * t_n * inv4n2 / (s_n * s_n))
+    H = _tau(theta) / s_n - s_1 * t_n * inv4n2 / (s_n * s_n)
+    dp = np.zeros((*np.shape(theta), 3, 3))
+    dp[..., 0, 0], dp[..., 1, 0], dp[..., 2, 0] = g * u, g * v, h
+    dp[..., 0, 1] = L * (g + u * u * G)
+    dp[..., 1, 1] = L * u * v * G
+    dp[..., 2, 1] = L * u * H
+    dp[..., 0, 2] = L * u * v * G
+    dp[..., 1, 2] = L * (g + v * v * G)
+    dp[..., 2, 2] = L * v * H
+    w = np.stack([-v, u, np.zeros_like(u)], axis=-1)
+    K = _skew(w)
+    a_coef = 0.5 * s_h * s_h  # (1 − cos θ)/θ²
+    b_coef = _one_minus_sinc_over_sq(theta)  # (θ − sin θ)/θ³
+    jr = np.eye(3) - a_coef[..., None, None] * K + b_coef[..., None, None] * (K @ K)
+    return dp, jr
+
+
+#: ∂ω/∂(L, u, v) for ω = (−v, u, 0).
+_DOMEGA = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+def stack_jacobian(cfgs: Config, geometry, *, arc: bool = False) -> np.ndarray:
+    """Analytic Jacobian of the stack's tip, ∂tip/∂q, shape (..., 3, 3·n_modules).
+
+    ``q`` are the bend coordinates of :func:`bend_coordinates`, ``(L_m, θ_m cos φ_m,
+    θ_m sin φ_m)`` per module, smooth through the straight tube. Module m contributes
+    ``R_{B_m}·∂p_m/∂q_m − R_{F_m}·[r_m]×·J_r(ω_m)·∂ω_m/∂q_m``: its tip p_m moving in its
+    base frame B_m, and its rotation exp([ω_m]×), ω_m = (−v_m, u_m, 0), swinging the part
+    of the stack above it, r_m, the tip seen from its top frame F_m. The tendon-space
+    Jacobian is this times :func:`stack_coordinates_from_tendons`' matrix (tendon lengths
+    are linear in q).
+    """
+    stack = as_stack(geometry)
+    frames = stack_frames(cfgs, stack, arc=arc)
+    q = bend_coordinates(Config(*_stack_configs(cfgs, stack)))
+    tip = frames[..., -1, :3, 3]
+    plate = _plate(stack)
+    cols = []
+    for k, m in enumerate(stack.modules):
+        L, u, v = q[..., 3 * k], q[..., 3 * k + 1], q[..., 3 * k + 2]
+        dp, jr = _segment_jacobian(L, u, v, None if arc else m.n_links)
+        base = frames[..., k, :, :] @ plate if k else frames[..., k, :, :]
+        top = frames[..., k + 1, :, :]
+        r = np.einsum("...ji,...j->...i", top[..., :3, :3], tip - top[..., :3, 3])
+        turn = -top[..., :3, :3] @ _skew(r) @ jr @ _DOMEGA
+        cols.append(base[..., :3, :3] @ dp + turn)
+    return np.concatenate(cols, axis=-1)
+
+
+def stack_coordinates_from_tendons(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """The base-up solve of :func:`stack_tendons_to_configs` as a linear map.
+
+    Returns ``(P, p)``, P of shape (3·n_modules, n_tendons), with
+    ``bend_coordinates(stack_tendons_to_configs(l)) = P @ l + p``. For modules of three
+    tendons, P is the inverse of :func:`stack_tendon_matrix`'s A.
+    """
+    stack = as_stack(geometry)
+    A, c = stack_tendon_matrix(stack)
+    P = np.zeros((3 * stack.n_modules, stack.n_tendons))
+    p = np.zeros(3 * stack.n_modules)
+    for k, m in enumerate(stack.modules):
+        own = stack.module_tendons(k)
+        fit = _fit_matrix(tuple(m.tendon_angles))  # (L, a, b) from own segments
+        fit = fit * np.array([1.0, 1.0 / m.d, 1.0 / m.d])[:, None]  # (L, u, v)
+        # segments = l_own − A[own, :3k] q_lower − c_own
+        below = A[own, : 3 * k]
+        rows = slice(3 * k, 3 * k + 3)
+        sel = np.zeros((len(range(*own.indices(stack.n_tendons))), stack.n_tendons))
+        sel[:, own] = np.eye(sel.shape[0])
+        P[rows] = fit @ (sel - below @ P[: 3 * k])
+        p[rows] = fit @ (-below @ p[: 3 * k] - c[own])
+    return P, p
+
+
+def tip_to_config(tip, n_links: int | None = None) -> Config:
+    """One module's configuration that puts its tip at ``tip`` [m], in closed form.
+
+    The tip of the arc, and of eq. (2)'s n links, lies along the chord at θ/2 from z in
+    the plane φ (:func:`tip_position`), so ``φ = atan2(y, x)``,
+    ``θ = 2·atan2(√(x² + y²), z)``, and the chord's length ``c = |tip|`` gives
+    ``L = c / sinc(θ/2)`` for the arc (``n_links=None``) or
+    ``L = c·sinc(θ/2n) / sinc(θ/2)`` for n links. Exact; θ ∈ [0, 2π), φ = 0 on the axis.
+
+    Parameters
+    ----------
+    tip : array_like (..., 3)
+        Target tip positions [m] in the base frame, not at the base itself.
+    n_links : int, optional
+        The n of eq. (2); None for the exact arc.
+
+    Returns
+    -------
+    Config
+        Fields of shape ``tip.shape[:-1]``. Whether the tendons can reach it is a
+        separate question (:func:`inverse_kinematics`, :func:`config_to_tendons`).
+    """
+    tip = np.asarray(tip, dtype=float)
+    if tip.ndim == 0 or tip.shape[-1] != 3:
+        raise ValueError(f"tip positions need a last axis of 3 (x, y, z) [m], got {tip.shape}")
+    if not np.all(np.isfinite(tip)):
+        raise ValueError(f"tip positions must be finite, got {tip[~np.isfinite(tip)][0]} m")
+    x, y, z = tip[..., 0], tip[..., 1], tip[..., 2]
+    r = np.hypot(x, y)
+    chord = np.linalg.norm(tip, axis=-1)
+    if np.any(~(chord > 0)):
+        raise ValueError("a tip target at the base (0, 0, 0) has no configuration")
+    theta = 2.0 * np.arctan2(r, z)
+    L = chord / _sinc(0.5 * theta)
+    if n_links is not None:
+        L = L * _sinc(theta / (2 * _check_n_links(n_links)))
+    return Config(L, np.where(r > 0, np.arctan2(y, x), 0.0), theta)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """What :func:`inverse_kinematics` found for one tip target.
+
+    Attributes
+    ----------
+    config : Config
+        Per-module configuration, fields of shape (n_modules,).
+    lengths : ndarray (n_tendons,)
+        Tendon lengths [m] of that configuration, within their travel.
+    tip : ndarray (3,)
+        The tip it reaches [m].
+    target : ndarray (3,)
+        The tip asked for [m].
+    error : float
+        Distance from tip to target [m].
+    reachable : bool
+        Whether the target was reached within the tolerance.
+    reason : str
+        Empty when reachable; else why not, in words, and what is nearest.
+    iterations : int
+        Damped-least-squares steps taken (0 for the closed form).
+    """
+
+    config: Config
+    lengths: np.ndarray
+    tip: np.ndarray
+    target: np.ndarray
+    error: float
+    reachable: bool
+    reason: str
+    iterations: int
+
+
+def _limit_rows(stack: StackGeometry):
+    """Rows ``C``, offset ``c`` and bounds ``lo, hi`` of the linear limits ``lo ≤ C q + c ≤ hi``
+    on the bend coordinates, and a label per row.
+
+    The tendons' travel ``[rest − stroke, rest]``; and for each module above the base, the
+    segments of its own tendons in it within the module's own ``[rest − stroke, rest]``
+    (a module is never stretched past its rest length, nor pressed past its stroke; the
+    base module's segments are its tendons). The same set as
+    :func:`sample_stack_workspace`'s.
+    """
+    A, c = stack_tendon_matrix(stack)
+    rows, offs, lo, hi, labels = [A], [c], [stack.min_tendon_lengths], [stack.rest_lengths], []
+    for t, k in enumerate(stack.tendon_module):
+        labels.append(("tendon", t, k))
+    for k, m in enumerate(stack.modules[1:], start=1):
+        own = stack.module_tendons(k)
+        seg = np.zeros((m.n_tendons, A.shape[1]))
+        seg[:, 3 * k : 3 * k + 3] = A[own, 3 * k : 3 * k + 3]
+        rows.append(seg)
+        offs.append(np.zeros(m.n_tendons))
+        lo.append(np.full(m.n_tendons, m.min_tendon_length))
+        hi.append(np.full(m.n_tendons, m.rest_length))
+        labels += [("segment", t, k) for t in range(own.start, own.stop)]
+    return np.vstack(rows), np.concatenate(offs), np.concatenate(lo), np.concatenate(hi), labels
+
+
+def _qp(H, g, G, h, max_iter: int = 200) -> np.ndarray:
+    """``min ½pᵀHp − gᵀp`` s.t. ``G p ≤ h``, from the feasible p = 0 (h ≥ 0), H > 0.
+
+    A primal active-set method (Nocedal & Wright, Alg. 16.3) from an empty working set:
+    a constraint joins it only when it blocks a step, so the set stays linearly
+    independent even where many limits meet (the stack at rest has every tendon at it).
+    """
+    n = len(g)
+    p = np.zeros(n)
+    work: list[int] = []
+    for _ in range(max_iter):
+        Gw = G[work]
+        kkt = np.block([[H, Gw.T], [Gw, np.zeros((len(work), len(work)))]])
+        rhs = np.concatenate([g - H @ p, np.zeros(len(work))])
+        sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+        step, mu = sol[:n], sol[n:]
+        if np.linalg.norm(step) <= 1e-15 * (1 + np.linalg.norm(p)):
+            if len(work) == 0 or mu.min() >= -1e-14 * (1 + np.abs(mu).max()):
+                return p
+            work.pop(int(np.argmin(mu)))
+            continue
+        gs = G @ step
+        alpha, block = 1.0, None
+        for i in np.flatnonzero(gs > 1e-18):
+            if i in work:
+                continue
+            a = (h[i] - G[i] @ p) / gs[i]
+            if a < alpha:
+                alpha, block = max(a, 0.0), int(i)
+        p = p + alpha * step
+        if block is not None:
+            work.append(block)
+    return p
+
+
+def _describe_limits(stack, q, C, c, lo, hi, labels) -> list[str]:
+    """The limits a configuration sits on, in words."""
+    val = C @ q + c
+    said = []
+    for i, (kind, t, k) in enumerate(labels):
+        m = stack.modules[k]
+        at_lo, at_hi = val[i] <= lo[i] + 1e-9, val[i] >= hi[i] - 1e-9
+        if not (at_lo or at_hi):
+            continue
+        who = f"tendon {t + 1} (module {k + 1})"
+        if kind == "tendon" and at_lo:
+            said.append(
+                f"{who} at its shortest, {lo[i] * 1e3:.2f} mm (stroke {m.stroke * 1e3:g} mm)"
+            )
+        elif kind == "tendon":
+            said.append(f"{who} at its rest length {hi[i] * 1e3:.2f} mm (a tendon only pulls)")
+        elif at_lo:
+            said.append(f"module {k + 1} pressed to its stroke along {who}")
+        else:
+            said.append(f"module {k + 1} at its rest length along {who} (it cannot stretch)")
+    return said
+
+
+def inverse_kinematics(
+    target,
+    geometry=None,
+    *,
+    initial: Config | None = None,
+    arc: bool = False,
+    limits: bool = True,
+    tol: float = 1e-9,
+    reach_tol: float = 1e-6,
+    max_iter: int = 200,
+) -> IKResult:
+    """Tendon lengths that put the tip at ``target`` [m], within the tendons' travel.
+
+    One module: the closed form of :func:`tip_to_config` (exact, unique); if its tendons
+    leave their travel, the target is out of reach, and the nearest reachable tip is found
+    as for a stack. A stack (or the fallback): damped least squares on the analytic
+    :func:`stack_jacobian` in the bend coordinates, each step
+    ``min ‖J Δq − e‖² + λ² ‖A Δq‖²`` (A: :func:`stack_tendon_matrix`, so the damping is on
+    the tendons' motion) under the linear limits (each tendon in
+    ``[rest − stroke, rest]``, each upper module's segments in its own range), solved by an
+    active-set method; λ adapts (Levenberg–Marquardt). Redundant stacks converge to the
+    solution nearest ``initial`` in that sense.
+
+    Parameters
+    ----------
+    target : array_like (3,)
+        Tip position asked for [m], base frame.
+    geometry : ManipulatorGeometry or StackGeometry, optional
+        Default the paper's one module.
+    initial : Config, optional
+        Starting configuration (fields (n_modules,)), e.g. the previous point of a path;
+        default the stack at rest. Moved into the limits if outside them.
+    arc : bool
+        Exact arcs instead of eq. (2)'s links.
+    limits : bool
+        False: ignore the tendons' travel (to see what a target would need).
+    tol : float
+        Tip error [m] at which the iteration stops.
+    reach_tol : float
+        Tip error [m] above which the target is reported out of reach.
+    max_iter : int
+        Most damped-least-squares steps.
+    """
+    stack = as_stack(geometry)
+    target = np.asarray(target, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise ValueError(f"target must be a finite tip position (x, y, z) [m], got {target!r}")
+    C, c, lo, hi, labels = _limit_rows(stack)
+    needed = ""
+    if stack.n_modules == 1 and np.linalg.norm(target) > 0:
+        m = stack.modules[0]
+        cfg = tip_to_config(target, None if arc else m.n_links)
+        q = bend_coordinates(cfg)
+        lengths = C @ q + c
+        over = (lengths < lo - 1e-12) | (lengths > hi + 1e-12)
+        if not limits or not over.any():
+            return _result(stack, q, target, arc, reach_tol, 0, "")
+        i = int(np.argmax(np.maximum(lo - lengths, lengths - hi)))
+        side = (
+            f"below its shortest {lo[i] * 1e3:.2f} mm (stroke {m.stroke * 1e3:g} mm)"
+            if lengths[i] < lo[i]
+            else f"above its rest length {hi[i] * 1e3:.2f} mm (a tendon only pulls)"
+        )
+        needed = f"the arc there needs tendon {i + 1} at {lengths[i] * 1e3:.2f} mm, {side}; "
+    q = _feasible_start(stack, initial, C, c, lo, hi)
+    q, it = _dls(stack, q, target, arc, C, c, lo, hi, limits, tol, max_iter)
+    reason = ""
+    tip = stack_tip_position(config_from_coordinates(q), stack, arc=arc)
+    err = float(np.linalg.norm(tip - target))
+    if err > reach_tol:
+        on = _describe_limits(stack, q, C, c, lo, hi, labels) if limits else []
+        why = ("limited by " + "; ".join(on)) if on else "no limit is reached: beyond the tube"
+        reason = (
+            f"Out of reach: {needed}the nearest reachable tip is {err * 1e3:.2f} mm from the "
+            f"target, at ({', '.join(f'{x * 1e3:.1f}' for x in tip)}) mm, {why}"
+        )
+    return _result(stack, q, target, arc, reach_tol, it, reason)
+
+
+def _feasible_start(stack, initial, C, c, lo, hi) -> np.ndarray:
+    rest = np.concatenate([[m.rest_length, 0.0, 0.0] for m in stack.modules])
+    if initial is None:
+        return rest
+    q = bend_coordinates(Config(*_stack_configs(initial, stack)))
+    val = C @ q + c
+    if np.all((val >= lo - 1e-12) & (val <= hi + 1e-12)):
+        return q
+    # Toward rest (feasible, the limits are convex) until inside.
+    for s in np.linspace(0.0, 1.0, 65)[1:]:
+        qs = (1 - s) * q + s * rest
+        val = C @ qs + c
+        if np.all((val >= lo - 1e-12) & (val <= hi + 1e-12)):
+            return qs
+    return rest  # pragma: no cover - rest is feasible
+
+
+def _dls(stack, q, target, arc, C, c, lo, hi, limits, tol, max_iter):
+    """Levenberg–Marquardt damped least squares on the bend coordinates, under the limits."""
+    A, _ = stack_tendon_matrix(stack)
+    D = A.T @ A + 1e-12 * np.eye(len(q))
+    G = np.vstack([C, -C])
+    lam = 1e-2
+
+    def tip_of(q):
+        return stack_tip_position(config_from_coordinates(q), stack, arc=arc)
+
+    e = target - tip_of(q)
+    err = float(np.linalg.norm(e))
+    it = 0
+    for it in range(1, max_iter + 1):
+        if err <= tol:
+            return q, it - 1
+        J = stack_jacobian(config_from_coordinates(q), stack, arc=arc)
+        val = C @ q + c
+        h = np.concatenate([hi - val, val - lo]).clip(min=0.0)
+        improved = False
+        while lam < 1e6:
+            H = J.T @ J + lam**2 * D
+            if limits:
+                dq = _qp(H, J.T @ e, G, h)
+            else:
+                dq = np.linalg.solve(H, J.T @ e)
+            q_new = q + dq
+            e_new = target - tip_of(q_new)
+            err_new = float(np.linalg.norm(e_new))
+            if err_new < err:
+                q, e, improved = q_new, e_new, err - err_new > 1e-15
+                err = err_new
+                lam = max(lam / 3, 1e-7)
+                break
+            lam *= 4
+        if not improved:
+            return q, it
+    return q, it
+
+
+def _result(stack, q, target, arc, reach_tol, iterations, reason) -> IKResult:
+    cfg = config_from_coordinates(q)
+    tip = stack_tip_position(cfg, stack, arc=arc)
+    A, c = stack_tendon_matrix(stack)
+    err = float(np.linalg.norm(tip - target))
+    reachable = err <= reach_tol and not reason
+    return IKResult(cfg, A @ q + c, tip, target, err, reachable, reason, iterations)
