@@ -35,6 +35,11 @@ def _number(kind, lo, hi=None):
     return parse
 
 
+#: ``origami-lab demo --task``: the default protocol, and the tip paths of
+#: ``demo.TRACK_PATHS`` (written out: importing the demo here is slow).
+DEMO_TASKS = ("cyclic", "track-circle", "track-square", "track-figure-eight")
+
+
 def _cmd_info(args: argparse.Namespace) -> int:
     """Print the kit's version and the paper's default geometry."""
     from origami_lab.geometry import ManipulatorGeometry
@@ -81,11 +86,22 @@ def _cmd_pattern(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    """Calibrate, run the cyclic protocol, compare with mocap, write the report."""
-    from origami_lab.demo import run_demo, summary
+    """Calibrate, run the cyclic protocol (or track a tip path), compare, write the report."""
+    if args.task == "cyclic":
+        from origami_lab.demo import run_demo, summary
 
-    result = run_demo(args.out, seed=args.seed, cycles=args.cycles)
-    print(summary(result))
+        out = "origami_lab_demo" if args.out is None else args.out
+        cycles = 2.0 if args.cycles is None else args.cycles
+        result = run_demo(out, seed=args.seed, cycles=cycles)
+        print(summary(result))
+        return 0
+    from origami_lab.demo import run_track_demo, track_summary
+
+    cycles = 1.0 if args.cycles is None else args.cycles
+    out = "origami_lab_track" if args.out is None else args.out
+    result = run_track_demo(out, path=args.task.removeprefix("track-"), seed=args.seed,
+                            cycles=cycles)  # fmt: skip
+    print(track_summary(result))
     return 0
 
 
@@ -140,14 +156,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demo", help="the paper's Fig. 5B on the mock rig: calibrate, run, compare, report"
     )
-    p.add_argument("--out", type=_folder, default="origami_lab_demo",
-                   help="report folder (default %(default)s)")  # fmt: skip
+    p.add_argument("--task", choices=DEMO_TASKS, default="cyclic",
+                   help="cyclic: the paper's Fig. 5B (default); track-…: a 10 mm tip path "
+                   "in closed loop on both chains, scored against the truth and mocap")  # fmt: skip
+    p.add_argument("--out", type=_folder, default=None,
+                   help="report folder (default origami_lab_demo, or origami_lab_track "
+                   "for a track task)")  # fmt: skip
     p.add_argument(
         "--seed", type=_number(int, 0), default=1, help="seed of the mock rig (default 1)"
     )
     # demo.MIN_CYCLES and MAX_CYCLES, written out: importing the demo here is slow
-    p.add_argument("--cycles", type=_number(float, 0.25, 50), default=2.0,
-                   help="16 s cycles to run, 0.25 to 50 (default 2)")  # fmt: skip
+    p.add_argument("--cycles", type=_number(float, 0.25, 50), default=None,
+                   help="16 s cycles, 0.25 to 50 (default 2; 1 for a track task)")  # fmt: skip
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("monitor", help="handshake with a rig and print its samples once a second")

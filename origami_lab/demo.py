@@ -265,3 +265,247 @@ def summary(result: DemoResult) -> str:
         f"report: {result.out}/ (" + ", ".join(p.name for p in result.files) + ")",
     ]
     return "\n".join(lines)
+
+
+# ------------------------------------------------------------------- tip tracking (issue 14)
+
+#: Tracking goal [m RMS] against the truth: below Santoso et al.'s 0.681 mm (IROS 2017),
+#: the reference a tendon-driven origami module set for closed-loop tip paths.
+TRACKING_GOAL = 0.6e-3
+SANTOSO_RMSE = 0.681e-3
+#: The tip paths a tracking run can take, by the name the command uses.
+TRACK_PATHS = {
+    "circle": schedules.circle,
+    "square": schedules.square,
+    "figure-eight": schedules.figure_eight,
+}
+#: The chains scored: the kit's recommended amplified readout first, then the paper's.
+TRACK_CHAINS = ("amplified", "paper")
+
+
+def fit_path(geometry=None) -> schedules.TipPath:
+    """The path the PCC correction is fitted on: a five-pointed star 15 mm out (beyond
+    the circle's 10 mm and the square's corners' 14 mm), its points at heights ±6 mm
+    about the centre, from and back to the centre. None of the scored paths."""
+    c = schedules.path_centre(geometry)
+    ang = np.radians(90 + 144 * np.arange(6))
+    star = np.column_stack([c[0] + 0.015 * np.cos(ang), c[1] + 0.015 * np.sin(ang),
+                            c[2] + 0.006 * np.sin(1.7 * np.arange(6))])  # fmt: skip
+    return schedules.polyline(np.vstack([c, star, c]), geometry=geometry, name="star 15 mm")
+
+
+def _tracking_errors(tr: experiments.TipRun, truth, take, estimator) -> dict:
+    """Tip against target on the path proper [mm]: the plant's truth at each sample, and
+    the motion capture (base frame, its clock aligned) at each of its frames.
+
+    The take's clock is aligned on the offline (zero-phase) reconstruction: the live one
+    lags by the causal filter's delay, which the alignment would take for clock offset.
+    """
+    t = tr.run.samples["t"]
+    on = tr.on_path
+    err = truth.at(t).tip[on] - tr.tip_targets[on]
+    traj = reconstruct(tr.run.samples, estimator, zero_phase=True)
+    cmp = mocap.compare_with_take(traj.t, traj.tip, take)
+    rel = cmp.t - tr.run.t0
+    seen = (rel >= tr.path.lead_in) & (rel <= tr.path.duration) & np.isfinite(cmp.path).all(-1)
+    seen &= cmp.t <= t[-1]
+    err_mc = cmp.path[seen] - tr.path.targets(rel[seen])
+    return {
+        "vs_truth": _rms(np.linalg.norm(err, axis=-1)) * 1e3,
+        "vs_mocap": _rms(np.linalg.norm(err_mc, axis=-1)) * 1e3,
+        "max_vs_truth": float(np.max(np.linalg.norm(err, axis=-1))) * 1e3,
+        "mocap_frames": int(seen.sum()),
+    }
+
+
+def tracking_session(
+    chain: str,
+    *,
+    seed: int = 1,
+    paths=("circle",),
+    cycles: float = 1.0,
+    out: Path | None = None,
+    stream=None,
+) -> tuple[dict, dict]:
+    """Calibrate one chain on the mock, fit the PCC correction, track each path.
+
+    1. Calibrate (video → maps, as the default demo) and measure the threads' play from
+       the same sweeps (:func:`experiments.fit_play`).
+    2. Run :func:`fit_path` in closed loop; a motion-capture take of it (through a Motive
+       CSV file when ``out`` is given) fits the correction
+       (:func:`experiments.fit_tip_correction`).
+    3. Run each path of ``paths`` (names of :data:`TRACK_PATHS`) twice, on PCC and on the
+       corrected model, and score the tip against the target with the plant's truth and
+       with a final take.
+
+    Returns
+    -------
+    (metrics, runs)
+        JSON-ready figures [mm], and the runs by path and model, for plots.
+    """
+    url = f"mock://?seed={seed}&speed=max&chain={chain}"
+    geometry = ManipulatorGeometry()
+    with rig.open_rig(url) as r:
+        readout = r.chain
+        maps, sweeps, refs = experiments.calibrate_on_mock(
+            r, readout, seed=seed,
+            progress=lambda i: progress_stage(f"{chain}: calibrate {i}", stream),
+        )  # fmt: skip
+        play = experiments.fit_play(sweeps, refs, maps, readout)
+        estimator = Estimator(readout, maps, geometry, fs_hz=RATE_HZ)
+        controller = replace(experiments.TIP_CONTROLLER, play=play)
+        step = progress_stage(f"{chain}: fit path", stream)
+        fit_run = experiments.follow_tip(r, fit_path(geometry), estimator, controller,
+                                         progress=step)  # fmt: skip
+        take = _through_file(MocapTracker(seed=seed).observe(r.truth_source), out, chain, "fit")
+        correction = experiments.fit_tip_correction(fit_run.run, take, estimator, play=play)
+        runs: dict = {}
+        for name in paths:
+            path = TRACK_PATHS[name](cycles=cycles, geometry=geometry)
+            for model, corr in (("pcc", None), ("corrected", correction)):
+                step = progress_stage(f"{chain}: {name} ({model})", stream)
+                runs[name, model] = experiments.follow_tip(
+                    r, path, estimator, controller, correction=corr, progress=step
+                )
+        truth = r.truth_source
+        take = _through_file(MocapTracker(seed=seed).observe(truth), out, chain, "track")
+        if out is not None:
+            maps.save(out / f"calibration_{chain}.json")
+        scores = {
+            name: {model: _tracking_errors(runs[name, model], truth, take, estimator)
+                   for model in ("pcc", "corrected")}
+            for name in paths
+        }  # fmt: skip
+        history = truth.history()
+    metrics = {
+        "url": url,
+        "calibration_rmse_mm": [m * 1e3 for m in maps.rmse],
+        "play_mm": play * 1e3,
+        "correction": {
+            "fitted_on": fit_run.path.name,
+            "radial": list(correction.radial),
+            "axial": list(correction.axial),
+            "fit_rms_mm": correction.rms * 1e3,
+        },
+        "paths": scores,
+    }
+    return metrics, {"runs": runs, "history": history}
+
+
+def _through_file(take, out: Path | None, chain: str, what: str):
+    """The take as a Motive CSV and read back (the path a real take takes), or as is."""
+    if out is None:
+        return take
+    path = out / f"mocap_{what}_{chain}.csv"
+    mocap.write_motive_csv(path, take)
+    return mocap.read_motive_csv(path)
+
+
+def run_track_demo(
+    out="origami_lab_track",
+    *,
+    path: str = "circle",
+    seed: int = 1,
+    cycles: float = 1.0,
+    stream=None,
+) -> DemoResult:
+    """``origami-lab demo --task track-<path>``: closed-loop tip tracking on the mock.
+
+    A 10 mm tip path (circle by default) at the paper's 0.0625 Hz, in closed loop on the
+    proprioceptive estimate (:func:`experiments.follow_tip`), on the recommended amplified
+    chain and on the paper's, each calibrated as in the default demo and with the PCC
+    correction fitted on another path (:func:`fit_path`). ``metrics.json`` gives
+    ``tracking_rmse_mm`` (the amplified chain, corrected) against the plant's truth
+    (``Rig.truth()``) and against simulated motion capture, and every chain and model
+    beside it.
+    """
+    if path not in TRACK_PATHS:
+        raise ValueError(f"path must be one of {tuple(TRACK_PATHS)}, got {path!r}")
+    if not str(out).strip():
+        raise ValueError(f"out must name the report folder, got {str(out)!r}")
+    if isinstance(cycles, bool) or not MIN_CYCLES <= cycles <= MAX_CYCLES:
+        raise ValueError(
+            f"cycles must be in [{MIN_CYCLES}, {MAX_CYCLES:g}] (16 s each), got {cycles!r}"
+        )
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    wall0 = time.perf_counter()
+    chains, data = {}, {}
+    for chain in TRACK_CHAINS:
+        chains[chain], data[chain] = tracking_session(
+            chain, seed=seed, paths=(path,), cycles=cycles, out=out, stream=stream
+        )
+    best = chains["amplified"]["paths"][path]["corrected"]
+    shape = TRACK_PATHS[path](cycles=cycles)
+    metrics = {
+        "task": f"track-{path}",
+        "path": {
+            "name": shape.name,
+            "cycles": cycles,
+            "centre_mm": [v * 1e3 for v in schedules.path_centre()],
+            "duration_s": shape.duration,
+            "lead_in_s": shape.lead_in,
+        },
+        "tracking_rmse_mm": {"vs_truth": best["vs_truth"], "vs_mocap": best["vs_mocap"]},
+        "goal_mm": TRACKING_GOAL * 1e3,
+        "meets_goal": bool(best["vs_truth"] <= TRACKING_GOAL * 1e3),
+        "santoso_2017_mm": SANTOSO_RMSE * 1e3,
+        "chains": chains,
+        "wall_time_s": None,
+    }
+    files = [_track_plot(out, path, data)]
+    metrics["wall_time_s"] = round(time.perf_counter() - wall0, 2)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    files += [out / "metrics.json"]
+    files += sorted(out.glob("mocap_*.csv")) + sorted(out.glob("calibration_*.json"))
+    return DemoResult(out, metrics, files)
+
+
+def _track_plot(out: Path, path: str, data: dict) -> Path:
+    """Top view of each chain's run against the target: truth, PCC and corrected."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(data), figsize=(5.2 * len(data), 5), layout="constrained")
+    for ax, (chain, d) in zip(np.atleast_1d(axes), data.items(), strict=True):
+        hist = d["history"]
+        for model, colour in (("pcc", "tab:orange"), ("corrected", "tab:blue")):
+            tr = d["runs"][path, model]
+            t = tr.run.samples["t"][tr.on_path]
+            tip = np.stack([np.interp(t, hist.t, hist.tip[:, k]) for k in range(3)], -1)
+            err = _rms(np.linalg.norm(tip - tr.tip_targets[tr.on_path], axis=-1)) * 1e3
+            ax.plot(tip[:, 0] * 1e3, tip[:, 1] * 1e3, color=colour, lw=1,
+                    label=f"tip, {model} IK: {err:.2f} mm RMS")  # fmt: skip
+        target = tr.tip_targets[tr.on_path]
+        ax.plot(target[:, 0] * 1e3, target[:, 1] * 1e3, "k--", lw=0.8, label="target")
+        ax.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title=f"{chain} chain")
+        ax.legend(fontsize=8, loc="lower left")
+    fig.suptitle(f"Closed-loop {path} on proprioception, the plant's true tip")
+    file = out / f"track_{path}.png"
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
+    return file
+
+
+def track_summary(result: DemoResult) -> str:
+    """The lines ``origami-lab demo --task track-…`` prints."""
+    m = result.metrics
+    lines = [f"origami-lab demo --task {m['task']}: {m['path']['name']}, "
+             f"{m['wall_time_s']:.1f} s"]  # fmt: skip
+    for chain, c in m["chains"].items():
+        for name, models in c["paths"].items():
+            for model, e in models.items():
+                lines.append(
+                    f"  {chain:9s} {name} {model:9s} tracking RMSE {e['vs_truth']:.3f} mm vs "
+                    f"truth, {e['vs_mocap']:.3f} mm vs motion capture"
+                )
+    verdict = "meets" if m["meets_goal"] else "misses"
+    lines.append(
+        f"amplified chain, corrected: {m['tracking_rmse_mm']['vs_truth']:.3f} mm vs truth "
+        f"{verdict} the {m['goal_mm']:.1f} mm goal (Santoso et al. 2017: "
+        f"{m['santoso_2017_mm']:.3f} mm)"
+    )
+    lines.append(f"report: {result.out}/ (" + ", ".join(p.name for p in result.files) + ")")
+    return "\n".join(lines)

@@ -4,6 +4,9 @@
   each tendon length reaches its target (the closed loop the paper's conclusion asks for).
 * :func:`follow` — runs a :mod:`~origami_lab.schedules` protocol through that loop and
   reconstructs the path as it goes (Sec. III-C, Fig. 5B).
+* :func:`follow_tip` — the same loop for a tip path (issue 14): inverse kinematics
+  feed-forward, the tendon controller on the estimate underneath; :func:`fit_tip_correction`
+  learns the tube's departure from PCC from a motion-capture take.
 * :func:`sweep_tendon` and :func:`fit_tendon_maps` — the calibration of Sec. III-B: pull
   each tendon through its range while a video tracker follows markers along its edge,
   then fit resistance against tracked length (Fig. 4C).
@@ -27,7 +30,7 @@ from origami_lab.bridge import ReadoutChain
 from origami_lab.calibration import LengthMap, TendonMaps, fit_length_map
 from origami_lab.reconstruction import Estimator, StreamingReconstructor, Trajectory
 from origami_lab.rig import wire
-from origami_lab.schedules import Schedule
+from origami_lab.schedules import Schedule, TipPath
 
 Progress = Callable[[float], None]
 """Called with the fraction done, 0 … 1 (e.g. to draw a progress bar)."""
@@ -62,11 +65,15 @@ class _Bar:
 
 @dataclass(frozen=True)
 class TendonController:
-    """Proportional control of tendon lengths on their estimate.
+    """Proportional control of tendon lengths on their estimate, with a feed-forward.
 
-    ``duty_i = clip(kp · (l_i − target_i) ± deadband, −max_duty, max_duty)``: a tendon
-    longer than its target is pulled in (positive duty pulls). Outside ``tolerance`` the
-    motors' deadband is added so that small errors still move them.
+    ``drive_i = kp · (l_i − target_i) − v_i/feedforward · (1 − deadband)`` and
+    ``duty_i = clip(drive_i ± deadband, −max_duty, max_duty)`` (the deadband added on the
+    side the drive is): a tendon longer than its target is pulled in (positive duty
+    pulls). Inside ``tolerance`` the feedback term is 0. With ``feedforward`` set and the
+    targets' speeds v_i [m/s] given, the second term is the drive that runs the motor at
+    the target's speed, so that the feedback only corrects; without, it is 0 and
+    ``duty_i = kp · (l_i − target_i) ± deadband``.
 
     Parameters
     ----------
@@ -78,15 +85,26 @@ class TendonController:
     deadband : float
         Duty that the motor needs before it turns (see ``MotorParams.deadband``).
     tolerance : float
-        Error [m] below which a motor is left alone. Assumption: 0.5 mm.
+        Error [m] below which the feedback leaves a motor alone. Assumption: 0.5 mm.
     max_duty : float
         Largest duty commanded, in (0, 1].
+    feedforward : float or None
+        Tendon speed at full duty [m/s] the feed-forward assumes (the motors' no-load
+        speed times the pulley radius: 62.8 mm/s for ``MotorParams``); None (default):
+        no feed-forward.
+    play : float
+        Width of the sensed length's play band [m] (thread slip at its contacts: the
+        sensed length trails the true one by half of it in the direction of motion;
+        :func:`fit_play` measures it from the calibration sweeps). With the targets'
+        speeds given, the estimate is taken as ``l_i + sign(v_i)·play/2``. Default 0.
     """
 
     kp: float = 40.0
     deadband: float = 0.08
     tolerance: float = 0.5e-3
     max_duty: float = 1.0
+    feedforward: float | None = None
+    play: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.kp > 0:
@@ -95,13 +113,32 @@ class TendonController:
             raise ValueError(f"max_duty must be in (0, 1], got {self.max_duty!r}")
         if not 0 <= self.deadband < self.max_duty:
             raise ValueError(f"deadband must be in [0, max_duty), got {self.deadband!r}")
+        if not 0 <= self.play < np.inf:
+            raise ValueError(f"play must be ≥ 0 and finite, got {self.play!r} m")
+        if self.feedforward is not None and not 0 < self.feedforward < np.inf:
+            raise ValueError(
+                f"feedforward must be a positive tendon speed [m/s] or None, "
+                f"got {self.feedforward!r}"
+            )
 
-    def __call__(self, estimate, target) -> np.ndarray:
-        """Duties (3,) in [−1, 1] from estimated and target lengths [m], each (3,)."""
+    def __call__(self, estimate, target, velocity=None) -> np.ndarray:
+        """Duties (n,) in [−1, 1] from estimated and target lengths [m], each (n,), and
+        optionally the targets' speeds [m/s] (n,) for the feed-forward."""
         error = np.asarray(estimate, dtype=float) - np.asarray(target, dtype=float)
-        duty = self.kp * error + np.sign(error) * self.deadband
-        duty = np.where(np.abs(error) < self.tolerance, 0.0, duty)
+        if self.play and velocity is not None:
+            error = error + np.sign(velocity) * (0.5 * self.play)
+        drive = np.where(np.abs(error) < self.tolerance, 0.0, self.kp * error)
+        if self.feedforward is not None and velocity is not None:
+            v = np.asarray(velocity, dtype=float)
+            drive = drive - v / self.feedforward * (1.0 - self.deadband)
+        duty = drive + np.sign(drive) * self.deadband
         return np.clip(duty, -self.max_duty, self.max_duty)
+
+
+#: The controller :func:`follow_tip` uses by default: the feed-forward on the mock's
+#: motors (62.8 mm/s at full duty) and a 0.1 mm tolerance, since the feedback now only
+#: corrects (the feed-forward carries the motion, so the gain need not).
+TIP_CONTROLLER = TendonController(kp=40.0, tolerance=0.1e-3, feedforward=0.0628)
 
 
 @dataclass(frozen=True)
@@ -126,6 +163,7 @@ def follow(
     *,
     rate_hz: float | None = None,
     progress: bool | Progress | None = True,
+    estimate_lag: float = 0.0,
 ) -> Run:
     """Run ``schedule`` on ``rig`` in closed loop on the proprioceptive estimate.
 
@@ -149,7 +187,14 @@ def follow(
     progress : bool or callable
         True (default): a progress bar over the schedule's board time; False: none; a
         callable: called with the fraction of the schedule done.
+    estimate_lag : float
+        How late the estimate is [s] (the causal filter's delay, :func:`estimate_delay`):
+        the feedback compares it with the target of that long ago, while the
+        feed-forward (a controller with ``feedforward``) drives at today's target speed.
+        Default 0: the estimate against today's target.
     """
+    if not 0 <= estimate_lag < np.inf:
+        raise ValueError(f"estimate_lag must be ≥ 0 and finite, got {estimate_lag!r} s")
     controller = TendonController() if controller is None else controller
     rate_hz = estimator.fs_hz if rate_hz is None else rate_hz
     live = StreamingReconstructor(estimator)
@@ -168,7 +213,12 @@ def follow(
             samples.append(block)
             parts.append(part)
             targets.append(schedule.targets(elapsed))
-            rig.set_motors(controller(part.lengths[-1], schedule.targets(elapsed[-1])))
+            now = elapsed[-1]
+            target = schedule.targets(now - estimate_lag)
+            if controller.feedforward is None and not controller.play:
+                rig.set_motors(controller(part.lengths[-1], target))
+            else:
+                rig.set_motors(controller(part.lengths[-1], target, schedule.velocities(now)))
             bar(min(elapsed[-1] / schedule.duration, 1.0))
             if elapsed[-1] >= schedule.duration:
                 break
@@ -177,6 +227,123 @@ def follow(
         rig.stop()
     return Run(
         np.concatenate(samples), Trajectory.concatenate(parts), np.concatenate(targets), float(t0)
+    )
+
+
+def estimate_delay(estimator: Estimator) -> float:
+    """Low-frequency delay [s] of the estimator's causal filter: its group delay at 0 Hz
+    (the streaming filter applies the design twice: 2·√2/ω_c for the default
+    2nd-order Butterworth, 0.22 s at 2 Hz); 0 without a filter."""
+    live = estimator.streaming_filter()
+    if live is None:
+        return 0.0
+    sos = live.sos
+    w = 1e-4  # rad/sample, far below the cutoff
+    z = np.exp(-1j * w)
+    h = np.prod((sos[:, 0] + sos[:, 1] * z + sos[:, 2] * z * z)
+                / (sos[:, 3] + sos[:, 4] * z + sos[:, 5] * z * z))  # fmt: skip
+    return float(-np.angle(h) / w / estimator.fs_hz)
+
+
+@dataclass(frozen=True)
+class TipRun:
+    """A tip path run in closed loop: the tendon run, and the tip targets it served."""
+
+    run: Run
+    """The tendon-level run (samples, live reconstruction, tendon targets)."""
+    path: TipPath
+    """The tip path asked for."""
+    tip_targets: np.ndarray
+    """Target tip [m] at each sample, (N, 3)."""
+
+    @property
+    def on_path(self) -> np.ndarray:
+        """(N,) True for the samples of the path proper (after its lead-in)."""
+        return self.run.samples["t"] - self.run.t0 >= self.path.lead_in
+
+
+def follow_tip(
+    rig,
+    path: TipPath,
+    estimator: Estimator,
+    controller: TendonController | None = None,
+    *,
+    correction=None,
+    rate_hz: float | None = None,
+    progress: bool | Progress | None = True,
+) -> TipRun:
+    """Run a tip path on ``rig`` in closed loop on the proprioceptive estimate.
+
+    The inverse kinematics turns the path into tendon targets and speeds (the
+    feed-forward, :func:`origami_lab.schedules.tendon_schedule`); the tendon controller
+    underneath closes the loop on the estimated lengths (:func:`follow`), comparing them
+    with the targets of one filter delay ago (:func:`estimate_delay`).
+
+    Parameters
+    ----------
+    rig, estimator, rate_hz, progress
+        As :func:`follow`; the estimator's geometry is the tube's.
+    path : TipPath
+        Target tip positions (:mod:`origami_lab.schedules`).
+    controller : TendonController, optional
+        Default :data:`TIP_CONTROLLER` (with the feed-forward).
+    correction : kinematics.TipCorrection, optional
+        A fitted departure of the real tube from PCC (:func:`fit_tip_correction`): the IK
+        then aims the corrected model's tip at the path.
+    """
+    from origami_lab.schedules import tendon_schedule
+
+    controller = TIP_CONTROLLER if controller is None else controller
+    schedule = tendon_schedule(path, estimator.geometry, correction=correction)
+    run = follow(rig, schedule, estimator, controller, rate_hz=rate_hz, progress=progress,
+                 estimate_lag=estimate_delay(estimator))  # fmt: skip
+    return TipRun(run, path, path.targets(run.samples["t"] - run.t0))
+
+
+def fit_tip_correction(run: Run, take, estimator: Estimator, *, play: float = 0.0,
+                       radial: int = 2, axial: int = 2):  # fmt: skip
+    """Fit the tube's departure from PCC (:class:`~origami_lab.kinematics.TipCorrection`)
+    from a run and a motion-capture take of it.
+
+    The run's samples are reconstructed offline (zero-phase); the lengths are taken
+    ``play/2`` further along the direction the targets moved (see
+    :attr:`TendonController.play`); the take is put into the base frame by its base
+    rigid body and its clock aligned (:func:`origami_lab.mocap.compare_with_take`); the
+    correction is then the least-squares fit of the measured tips against the estimated
+    configurations at the take's frames.
+
+    Parameters
+    ----------
+    run : Run
+        A closed-loop run (``follow`` or ``follow_tip(...).run``) of a path that covers
+        the bends to be corrected.
+    take : MotiveTake
+        The motion-capture take that watched it.
+    estimator : Estimator
+        The estimator of the run.
+    play : float
+        The threads' play band [m] (:func:`fit_play`).
+    radial, axial : int
+        Number of coefficients (see :meth:`TipCorrection.fit`).
+    """
+    from origami_lab import kinematics
+    from origami_lab.reconstruction import reconstruct
+
+    g = estimator.geometry
+    off = reconstruct(run.samples, estimator, zero_phase=True)
+    lengths = off.lengths
+    if play:
+        moving = np.sign(np.gradient(run.targets, off.t, axis=0))
+        lengths = lengths + moving * (0.5 * play)
+    cfg = kinematics.tendons_to_config(lengths, g)
+    tip = kinematics.tip_position(cfg, g.n_links)
+    cmp = mocap.compare_with_take(off.t, tip, take)
+    seen = (cmp.t >= off.t[0]) & (cmp.t <= off.t[-1]) & np.isfinite(cmp.path).all(-1)
+    q = kinematics.bend_coordinates(kinematics.Config(*(x[:, None] for x in cfg)))
+    at = np.stack([np.interp(cmp.t[seen], off.t, q[:, j]) for j in range(3)], -1)
+    cfg_at = kinematics.Config(*(x[:, 0] for x in kinematics.config_from_coordinates(at)))
+    return kinematics.TipCorrection.fit(
+        cfg_at, cmp.path[seen], n_links=g.n_links, radial=radial, axial=axial
     )
 
 
@@ -403,6 +570,37 @@ def _video_reference(rig, i: int, seed: int, folder):
     else:
         tracks = {name: {"t": t_v, **cols} for name, cols in tracks.items()}
     return tracked_lengths(tracks)
+
+
+def fit_play(sweeps, references, maps: TendonMaps, chain: ReadoutChain, *,
+             cutoff_hz: float = 2.0, min_speed: float = 2e-3) -> float:  # fmt: skip
+    """Width of the threads' play band [m], from the calibration sweeps.
+
+    A thread that slips at its contacts reads short while its tendon lengthens and long
+    while it shortens, by half the band each way. The maps are fitted through both
+    strokes, so their residual against the reference (the video's lengths) is about
+    ``+w/2`` on the pulling strokes and ``−w/2`` on the releasing ones: ``w`` is the
+    difference of the two means, taken where the reference moves faster than
+    ``min_speed`` [m/s], averaged over the tendons (each tendon's sweep and reference as
+    for :func:`fit_tendon_maps`). For :attr:`TendonController.play`.
+    """
+    widths = []
+    for i, (s, (t_ref, l_ref)) in enumerate(zip(sweeps, references, strict=True)):
+        t = s["t"]
+        fs = (len(t) - 1) / (t[-1] - t[0])
+        r = filters.zero_phase_lowpass(chain.ohms(s["counts"][:, i]), cutoff_hz, fs)
+        t_ref, l_ref = np.asarray(t_ref, float), np.asarray(l_ref, float)
+        ok = np.isfinite(l_ref)
+        ref = np.interp(t, t_ref[ok], l_ref[ok], left=np.nan, right=np.nan)
+        smooth = filters.zero_phase_lowpass(np.nan_to_num(ref, nan=np.nanmean(ref)), 1.0, fs)
+        speed = np.gradient(smooth, t)
+        res = maps.maps[i](r) - ref
+        pulling, releasing = speed < -min_speed, speed > min_speed
+        keep = np.isfinite(res)
+        if (pulling & keep).sum() < 10 or (releasing & keep).sum() < 10:
+            raise ValueError(f"tendon {i + 1}: its sweep has too few moving samples to see play")
+        widths.append(np.mean(res[pulling & keep]) - np.mean(res[releasing & keep]))
+    return float(max(np.mean(widths), 0.0))
 
 
 def fit_tendon_maps(sweeps, references, chain: ReadoutChain, **kw) -> TendonMaps:

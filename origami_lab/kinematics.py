@@ -1188,3 +1188,114 @@ def _result(stack, q, target, arc, reach_tol, iterations, reason) -> IKResult:
     err = float(np.linalg.norm(tip - target))
     reachable = err <= reach_tol and not reason
     return IKResult(cfg, A @ q + c, tip, target, err, reachable, reason, iterations)
+
+
+# ---------------------------------------------------------------------------------------
+# A fitted correction of the PCC tip (issue 14: the real tube is not exactly PCC).
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TipCorrection:
+    """A low-order model of how the real tube's tip departs from PCC's, for one module.
+
+    ``tip ≈ tip_position(cfg, n_links) + δ(cfg)`` with, in the bending plane,
+    ``δ = L·(Σ_j a_j θ^(2j+1))·(cos φ, sin φ, 0) + L·(Σ_j b_j θ^(2j))·ẑ``: a radial
+    term odd in θ and an axial one even in θ, both scaling with the length, as a tube
+    whose units share the bend unevenly departs (the same for every φ). ``a`` and ``b``
+    are fitted to measured tips (:meth:`fit`, from a motion-capture take); ``b_0`` also
+    takes up a bias of the estimated length.
+
+    Parameters
+    ----------
+    radial : tuple of float
+        a_0, a_1, … [1], coefficients of θ, θ³, …
+    axial : tuple of float
+        b_0, b_1, … [1], coefficients of 1, θ², …
+    n_links : int or None
+        The model corrected: eq. (2)'s links (default 5, the paper's geometry), None for
+        the arc.
+    rms : float
+        RMS residual of the fit [m] (0 when not fitted).
+    """
+
+    radial: tuple[float, ...] = ()
+    axial: tuple[float, ...] = ()
+    n_links: int | None = 5
+    rms: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("radial", "axial"):
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.ndim != 1 or not np.all(np.isfinite(v)):
+                raise ValueError(f"{name} must be finite coefficients [1], got {v!r}")
+            object.__setattr__(self, name, tuple(float(x) for x in v))
+        if self.n_links is not None:
+            _check_n_links(self.n_links)
+
+    def _model_tip(self, cfg) -> np.ndarray:
+        return arc_tip_position(cfg) if self.n_links is None else tip_position(cfg, self.n_links)
+
+    def offset(self, cfg: Config) -> np.ndarray:
+        """δ(cfg) [m], shape (..., 3)."""
+        L, phi, theta = _config_arrays(cfg)
+        t2 = theta * theta
+        rad = L * theta * np.polyval(self.radial[::-1], t2) if self.radial else 0 * L
+        ax = L * np.polyval(self.axial[::-1], t2) if self.axial else 0 * L
+        return np.stack(np.broadcast_arrays(rad * np.cos(phi), rad * np.sin(phi), ax), -1)
+
+    def tip(self, cfg: Config) -> np.ndarray:
+        """The corrected tip [m], shape (..., 3)."""
+        return self._model_tip(cfg) + self.offset(cfg)
+
+    def tip_to_config(self, tip, iterations: int = 6) -> Config:
+        """The configuration whose corrected tip is ``tip`` [m] (..., 3).
+
+        Fixed-point iteration on the closed form, ``cfg ← tip_to_config(tip − δ(cfg))``:
+        δ changes little with cfg (its slope is of the order of δ/θ, a few percent), so
+        each step gains more than a digit.
+        """
+        tip = np.asarray(tip, dtype=float)
+        cfg = tip_to_config(tip, self.n_links)
+        for _ in range(int(iterations)):
+            cfg = tip_to_config(tip - self.offset(cfg), self.n_links)
+        return cfg
+
+    @classmethod
+    def fit(
+        cls, cfg: Config, tips, *, n_links: int | None = 5, radial: int = 2, axial: int = 2
+    ) -> TipCorrection:
+        """Least-squares fit of ``radial`` + ``axial`` coefficients to measured ``tips``.
+
+        Parameters
+        ----------
+        cfg : Config
+            Estimated configurations, fields (N,).
+        tips : (N, 3) array
+            Measured tips [m] in the base frame at the same instants (NaN rows skipped).
+        n_links : int or None
+            The model the correction is for.
+        radial, axial : int
+            Number of radial and axial coefficients (default 2 each: θ, θ³ and 1, θ²).
+        """
+        L, phi, theta = (np.ravel(x) for x in _config_arrays(cfg))
+        tips = np.asarray(tips, dtype=float).reshape(-1, 3)
+        if tips.shape[0] != L.shape[0]:
+            raise ValueError(f"need one tip per configuration, got {tips.shape[0]} and {L.size}")
+        ok = np.all(np.isfinite(tips), axis=-1)
+        if ok.sum() < radial + axial + 2:
+            raise ValueError(f"only {int(ok.sum())} measured tips: too few to fit a correction")
+        base = cls((), (), n_links)
+        L, phi, theta, tips = L[ok], phi[ok], theta[ok], tips[ok]
+        res = tips - base._model_tip(Config(L, phi, theta))
+        along = res[:, 0] * np.cos(phi) + res[:, 1] * np.sin(phi)
+        t2 = theta * theta
+        a = np.linalg.lstsq(
+            np.stack([L * theta * t2**j for j in range(radial)], -1), along, rcond=None
+        )[0]
+        b = np.linalg.lstsq(np.stack([L * t2**j for j in range(axial)], -1), res[:, 2], rcond=None)[
+            0
+        ]
+        fitted = cls(tuple(a), tuple(b), n_links)
+        rms = float(np.sqrt(np.mean(np.sum((tips - fitted.tip(Config(L, phi, theta))) ** 2, -1))))
+        return cls(tuple(a), tuple(b), n_links, rms)
