@@ -490,6 +490,14 @@ def tendon_schedule(
         else:
             cfg = correction.tip_to_config(path.points)
         t, lengths = path.times, kinematics.config_to_tendons(cfg, m)
+        out = np.any((lengths < m.min_tendon_length - 1e-9) | (lengths > m.rest_length + 1e-9), -1)
+        if out.any():  # only a correction can move a checked path out of the travel
+            i = int(np.argmax(out))
+            raise ValueError(
+                f"{path.name}: with the correction, the tip target at t = {t[i]:.2f} s needs "
+                f"tendon lengths {', '.join(f'{x * 1e3:.2f}' for x in lengths[i])} mm, outside "
+                f"the travel [{m.min_tendon_length * 1e3:.2f}, {m.rest_length * 1e3:.2f}] mm"
+            )
     else:
         _check_positive("rate_hz", rate_hz, "Hz")
         t = np.union1d(np.arange(0.0, path.duration, 1.0 / rate_hz), [path.duration])

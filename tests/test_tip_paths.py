@@ -139,6 +139,13 @@ def test_tip_correction_learns_the_uneven_units_and_inverts_them():
     plain, _ = uneven_tip(kinematics.tip_to_config(target, G.n_links), body.link_weights)
     assert np.max(np.linalg.norm(reached - target, axis=-1)) < 1e-5
     assert np.sqrt(np.mean(np.sum((plain - target) ** 2, -1))) > 0.4e-3  # PCC alone: 0.6 mm
+    wild = kinematics.TipCorrection(axial=(0.3,))  # a tube 30 % taller than PCC's
+    with pytest.raises(
+        ValueError,
+        match=r"with the correction, the tip target at t = 0.81 s "
+        r"needs tendon lengths 111.58, 111.58, 111.58 mm, outside the travel",
+    ):
+        schedules.tendon_schedule(schedules.circle(), G, correction=wild)
     zero = kinematics.TipCorrection()
     np.testing.assert_allclose(zero.tip_to_config(target).L, kinematics.tip_to_config(target, 5).L)
     with pytest.raises(ValueError, match="too few"):
