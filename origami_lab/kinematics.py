@@ -927,6 +927,17 @@ def tip_to_config(tip, n_links: int | None = None) -> Config:
     return Config(L, np.where(r > 0, np.arctan2(y, x), 0.0), theta)
 
 
+def tip_to_tendons(tip, geometry=None, *, arc: bool = False) -> np.ndarray:
+    """One module's tendon lengths [m] (..., n_tendons) that put its tip at ``tip`` [m]
+    (..., 3): :func:`tip_to_config` (eq. (2)'s links, or the arc with ``arc=True``) then
+    :func:`config_to_tendons`. Exact and vectorized; whether the lengths are within the
+    travel is not checked here (:func:`inverse_kinematics` says why not)."""
+    g = ManipulatorGeometry() if geometry is None else geometry
+    if not isinstance(g, ManipulatorGeometry):
+        raise ValueError(f"tip_to_tendons is for one module, got {type(g).__name__}")
+    return config_to_tendons(tip_to_config(tip, None if arc else g.n_links), g)
+
+
 @dataclass(frozen=True)
 class IKResult:
     """What :func:`inverse_kinematics` found for one tip target.

@@ -314,16 +314,13 @@ def _led_in(name, t, pts, lead_in, geometry) -> TipPath:
 
 
 def _check_reach(path: TipPath, stack) -> None:
+    """A clear error if the tendons cannot put one module's tip on every knot."""
     from origami_lab import kinematics
 
     if stack.n_modules != 1:
         return  # checked point by point when solved (tendon_schedule)
     m = stack.modules[0]
-    cfg = kinematics.tip_to_config(path.points, m.n_links)
-    lengths = kinematics.bend_coordinates(cfg).reshape(-1, 3)
-    A, c = kinematics.stack_tendon_matrix(stack)
-    lengths = lengths @ A.T + c
-    bad = np.any((lengths < m.min_tendon_length - 1e-9) | (lengths > m.rest_length + 1e-9), -1)
+    bad = _outside_travel(kinematics.tip_to_tendons(path.points, m), m)
     if bad.any():
         i = int(np.argmax(bad))
         why = kinematics.inverse_kinematics(path.points[i], stack).reason
@@ -331,6 +328,12 @@ def _check_reach(path: TipPath, stack) -> None:
             f"{path.name}: the tip target at t = {path.times[i]:.2f} s, "
             f"({', '.join(f'{x * 1e3:.1f}' for x in path.points[i])}) mm, is out of reach. {why}"
         )
+
+
+def _outside_travel(lengths: np.ndarray, m: ManipulatorGeometry) -> np.ndarray:
+    """(...,) True where a tendon length (..., n) leaves ``[rest − stroke, rest]``."""
+    tol = 1e-9  # [m]: rounding, not reach
+    return np.any((lengths < m.min_tendon_length - tol) | (lengths > m.rest_length + tol), -1)
 
 
 def circle(
@@ -486,11 +489,11 @@ def tendon_schedule(
         m = stack.modules[0]
         _check_reach(path, stack)
         if correction is None:
-            cfg = kinematics.tip_to_config(path.points, m.n_links)
+            lengths = kinematics.tip_to_tendons(path.points, m)
         else:
-            cfg = correction.tip_to_config(path.points)
-        t, lengths = path.times, kinematics.config_to_tendons(cfg, m)
-        out = np.any((lengths < m.min_tendon_length - 1e-9) | (lengths > m.rest_length + 1e-9), -1)
+            lengths = kinematics.config_to_tendons(correction.tip_to_config(path.points), m)
+        t = path.times
+        out = _outside_travel(lengths, m)
         if out.any():  # only a correction can move a checked path out of the travel
             i = int(np.argmax(out))
             raise ValueError(

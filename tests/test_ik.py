@@ -147,3 +147,14 @@ def test_ik_starts_from_a_given_configuration_and_checks_its_target():
         k.tip_to_config([0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="last axis of 3"):
         k.tip_to_config([0.0, 0.1])
+
+
+def test_tip_to_tendons_is_the_closed_form_then_the_tendons():
+    cfg = k.Config(np.array([0.13, 0.14]), np.array([0.4, -2.0]), np.array([0.2, 0.35]))
+    for arc in (False, True):
+        tip = k.arc_tip_position(cfg) if arc else k.tip_position(cfg, G.n_links)
+        np.testing.assert_allclose(
+            k.tip_to_tendons(tip, G, arc=arc), k.config_to_tendons(cfg, G), atol=1e-14
+        )
+    with pytest.raises(ValueError, match="for one module, got StackGeometry"):
+        k.tip_to_tendons(tip, StackGeometry.uniform(2))

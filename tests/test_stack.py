@@ -150,3 +150,18 @@ def test_stack_functions_say_what_shape_they_need():
         k.as_stack("two")
     with pytest.raises(ValueError, match="3 per module"):
         k.config_from_coordinates(np.zeros(4))
+
+
+def test_stack_functions_broadcast_over_leading_axes():
+    s = StackGeometry.uniform(2)
+    cfgs, _ = k.sample_stack_workspace(s, 12, rng=3)
+    grid = k.Config(*(x.reshape(3, 4, 2) for x in cfgs))
+    np.testing.assert_array_equal(
+        k.stack_tip_position(grid, s).reshape(12, 3), k.stack_tip_position(cfgs, s)
+    )
+    assert k.stack_backbone(grid, s).shape == (3, 4, 11, 4, 4)
+    assert k.stack_jacobian(grid, s).shape == (3, 4, 3, 6)
+    lengths = k.stack_config_to_tendons(grid, s)
+    assert lengths.shape == (3, 4, 6)
+    back = k.stack_tendons_to_configs(lengths, s)
+    np.testing.assert_allclose(back.L, grid.L, atol=1e-12)
