@@ -30,6 +30,25 @@ Departures from the paper's text, all exact rewrites:
 
 The paper writes the link length as (L + ΔL)/n with L the rest length and ΔL its change;
 here ``Config.L`` is the current length (the mean of the tendons), i.e. the paper's L + ΔL.
+
+Beyond the paper (issue 14, its next steps):
+
+* **Stacks** of 1–3 modules (:class:`~origami_lab.geometry.StackGeometry`, whose docstring
+  gives the tendon routing): a stack's configuration is one ``Config`` with a trailing
+  module axis. :func:`stack_frames` composes each module's :func:`segment_transform`;
+  :func:`stack_config_to_tendons` and :func:`stack_tendons_to_configs` (solved base up)
+  map tendons and configurations; :func:`stack_backbone`, :func:`stack_tendon_paths` and
+  :func:`sample_stack_workspace` cover the whole stack. A one-module stack gives the
+  single-module functions' results exactly.
+* **Tip-space inverse kinematics.** One module in closed form (:func:`tip_to_config`,
+  :func:`tip_to_tendons`: the tip lies on the chord at θ/2, for the arc and for eq. (2)'s
+  links alike). A stack by damped least squares on the analytic :func:`stack_jacobian`
+  under the tendons' travel (:func:`inverse_kinematics`, which says in words why a
+  target is out of reach). In the bend coordinates ``(L, θ cos φ, θ sin φ)``
+  (:func:`bend_coordinates`) the tip is smooth through the straight tube and the
+  tendon lengths are linear (:func:`stack_tendon_matrix`).
+* :class:`TipCorrection`: a low-order model of the real tube's departure from PCC,
+  fitted to measured tips.
 """
 
 from __future__ import annotations
