@@ -336,6 +336,27 @@ def _outside_travel(lengths: np.ndarray, m: ManipulatorGeometry) -> np.ndarray:
     return np.any((lengths < m.min_tendon_length - tol) | (lengths > m.rest_length + tol), -1)
 
 
+#: How far [m] a correction may move a path's tendons past their travel before a path is
+#: refused: the fitted departures are a fraction of a millimetre, and a target at the
+#: rest point (the lead-in's start) moves past the rest length by that much.
+CORRECTION_SLACK = 1e-3
+
+
+def _clip_to_travel(lengths: np.ndarray, m: ManipulatorGeometry, path, t) -> np.ndarray:
+    """Corrected lengths clipped to the travel, or a clear error if a correction moves
+    one further than :data:`CORRECTION_SLACK` past it."""
+    lo, hi = m.min_tendon_length, m.rest_length
+    excess = np.max(np.maximum(lo - lengths, lengths - hi), axis=-1)
+    if np.any(excess > CORRECTION_SLACK):
+        i = int(np.argmax(excess > CORRECTION_SLACK))
+        raise ValueError(
+            f"{path.name}: with the correction, the tip target at t = {t[i]:.2f} s needs "
+            f"tendon lengths {', '.join(f'{x * 1e3:.2f}' for x in lengths[i])} mm, outside "
+            f"the travel [{lo * 1e3:.2f}, {hi * 1e3:.2f}] mm"
+        )
+    return np.clip(lengths, lo, hi)
+
+
 def circle(
     radius: float = TIP_RADIUS,
     frequency: float = PAPER_FREQUENCY,
@@ -474,7 +495,9 @@ def tendon_schedule(
     is out of reach.
 
     ``correction``, a :class:`origami_lab.kinematics.TipCorrection` (one module only),
-    aims the corrected tip at the path instead of the PCC one.
+    aims the corrected tip at the path instead of the PCC one; lengths it moves past the
+    travel by up to :data:`CORRECTION_SLACK` are clipped to it (the rest point itself, where
+    the lead-in starts, sits on the travel's end), further is a ValueError.
 
     The schedule's ``rest_length`` is the first tendon's (all tendons of one module share
     it); a stack's tendons have different rests, so its pulls are ``rest_length − l``
@@ -493,14 +516,8 @@ def tendon_schedule(
         else:
             lengths = kinematics.config_to_tendons(correction.tip_to_config(path.points), m)
         t = path.times
-        out = _outside_travel(lengths, m)
-        if out.any():  # only a correction can move a checked path out of the travel
-            i = int(np.argmax(out))
-            raise ValueError(
-                f"{path.name}: with the correction, the tip target at t = {t[i]:.2f} s needs "
-                f"tendon lengths {', '.join(f'{x * 1e3:.2f}' for x in lengths[i])} mm, outside "
-                f"the travel [{m.min_tendon_length * 1e3:.2f}, {m.rest_length * 1e3:.2f}] mm"
-            )
+        if correction is not None:
+            lengths = _clip_to_travel(lengths, m, path, t)
     else:
         _check_positive("rate_hz", rate_hz, "Hz")
         t = np.union1d(np.arange(0.0, path.duration, 1.0 / rate_hz), [path.duration])

@@ -142,10 +142,14 @@ def test_tip_correction_learns_the_uneven_units_and_inverts_them():
     wild = kinematics.TipCorrection(axial=(0.3,))  # a tube 30 % taller than PCC's
     with pytest.raises(
         ValueError,
-        match=r"with the correction, the tip target at t = 0.81 s "
-        r"needs tendon lengths 111.58, 111.58, 111.58 mm, outside the travel",
+        match=r"with the correction, the tip target at t = 0.88 s "
+        r"needs tendon lengths 110.85, 110.85, 110.85 mm, outside the travel",
     ):
         schedules.tendon_schedule(schedules.circle(), G, correction=wild)
+    # A correction that moves the rest point a hair past the rest length is clipped.
+    nudge = kinematics.TipCorrection(axial=(-1e-4,))
+    s = schedules.tendon_schedule(schedules.circle(), G, correction=nudge)
+    assert s.pulls.min() == 0.0 and np.all(s.targets(s.times) <= G.rest_length)
     zero = kinematics.TipCorrection()
     np.testing.assert_allclose(zero.tip_to_config(target).L, kinematics.tip_to_config(target, 5).L)
     with pytest.raises(ValueError, match="too few"):
