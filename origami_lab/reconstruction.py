@@ -20,7 +20,7 @@ import numpy as np
 from origami_lab import filters, kinematics
 from origami_lab.bridge import ReadoutChain
 from origami_lab.calibration import TendonMaps
-from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 
 
 @dataclass(frozen=True)
@@ -33,8 +33,11 @@ class Estimator:
         Bridge, amplifier and ADC of every tendon (the rig's three are alike).
     maps : TendonMaps
         Resistance → length map of each tendon.
-    geometry : ManipulatorGeometry
-        Gives d and the number of links.
+    geometry : ManipulatorGeometry or StackGeometry
+        Gives d and the number of links. A stack's lengths (its tendons module by
+        module) are solved base up (:func:`~origami_lab.kinematics.stack_tendons_to_configs`):
+        the trajectory's ``config`` then has fields (N, n_modules) and its ``tip`` is the
+        stack's (:func:`~origami_lab.kinematics.stack_tip_position`).
     fs_hz : float
         Sample rate of the stream [Hz], for the filter.
     cutoff_hz : float or None
@@ -46,7 +49,7 @@ class Estimator:
 
     chain: ReadoutChain
     maps: TendonMaps
-    geometry: ManipulatorGeometry = field(default_factory=ManipulatorGeometry)
+    geometry: ManipulatorGeometry | StackGeometry = field(default_factory=ManipulatorGeometry)
     fs_hz: float = 50.0
     cutoff_hz: float | None = 2.0
     order: int = 2
@@ -166,8 +169,13 @@ def _stages(estimator: Estimator, t, counts, ohms_filtered_from) -> Trajectory:
     ohms = estimator.chain.ohms(counts)
     ohms_f = ohms_filtered_from(ohms)
     lengths = estimator.maps(ohms_f)
-    cfg = kinematics.tendons_to_config(lengths, estimator.geometry)
-    tip = kinematics.tip_position(cfg, estimator.geometry.n_links)
+    g = estimator.geometry
+    if isinstance(g, StackGeometry):
+        cfg = kinematics.stack_tendons_to_configs(lengths, g)
+        tip = kinematics.stack_tip_position(cfg, g)
+    else:
+        cfg = kinematics.tendons_to_config(lengths, g)
+        tip = kinematics.tip_position(cfg, g.n_links)
     return Trajectory(np.asarray(t, dtype=float), counts, ohms, ohms_f, lengths, cfg, tip)
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from origami_lab import bridge, kinematics, thread
-from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.rig.truth import Truth
 
 
@@ -82,8 +82,10 @@ class BodyParams:
 
     Parameters
     ----------
-    geometry : ManipulatorGeometry
-        d, rest length, number of units, stroke (see :mod:`origami_lab.geometry`).
+    geometry : ManipulatorGeometry or StackGeometry
+        d, rest length, number of units, stroke (see :mod:`origami_lab.geometry`); a
+        :class:`~origami_lab.geometry.StackGeometry` of 1 … 3 modules for a
+        :class:`StackPlant` (each module's units are uneven in the same way).
     stiffness_spread : float
         Relative bending stiffness of the units varies linearly from ``1 + spread`` at the
         base to ``1 - spread`` at the tip, so the bend concentrates toward the tip.
@@ -108,10 +110,19 @@ class BodyParams:
     @property
     def link_weights(self) -> np.ndarray:
         """Share of the total bend θ that each unit takes, shape (n_links,), sum 1."""
-        n = self.geometry.n_links
-        k = 1.0 + self.stiffness_spread * np.linspace(1.0, -1.0, n)
-        w = 1.0 / k
-        return w / w.sum()
+        return _link_weights(self.geometry.n_links, self.stiffness_spread)
+
+    @property
+    def module_link_weights(self) -> tuple[np.ndarray, ...]:
+        """:attr:`link_weights` of each module of a stack (one entry for one module)."""
+        modules = getattr(self.geometry, "modules", (self.geometry,))
+        return tuple(_link_weights(m.n_links, self.stiffness_spread) for m in modules)
+
+
+def _link_weights(n: int, spread: float) -> np.ndarray:
+    k = 1.0 + spread * np.linspace(1.0, -1.0, n)
+    w = 1.0 / k
+    return w / w.sum()
 
 
 @dataclass(frozen=True)
@@ -167,9 +178,18 @@ class SensorParams:
     noise_v: float = 3.0e-3
 
 
-def default_tendons(geometry: ManipulatorGeometry) -> tuple[thread.ConductiveThread, ...]:
+def default_tendons(geometry) -> tuple[thread.ConductiveThread, ...]:
     """One thread per tendon of ``geometry``: :func:`origami_lab.thread.rig_tendons`, the
-    paper's three ranges (cycled for a rig with more tendons)."""
+    paper's three ranges (cycled for a rig with more tendons).
+
+    A :class:`~origami_lab.geometry.StackGeometry`'s tendons are module by module the
+    threads of that module alone (so a one-module stack's are the module's): an upper
+    module's tendon is the same thread, ``R = ohm_per_m·l + lead``, over its longer length
+    (12.5–16.1 Ω over their travel for the second module's, 15.5–21.7 Ω for the third's,
+    which the paper's chain still reads well inside its ADC range).
+    """
+    if isinstance(geometry, StackGeometry):
+        return tuple(t for m in geometry.modules for t in default_tendons(m))
     ranges = thread.PAPER_TENDON_RANGES
     return thread.rig_tendons(
         geometry.rest_length,
@@ -275,14 +295,19 @@ class Plant:
         self.params = PlantParams() if params is None else params
         self.rng = np.random.default_rng(seed)
         g = self.params.body.geometry
-        self.l_max = g.rest_length
-        self.l_min = g.min_tendon_length
+        if isinstance(g, StackGeometry) and not isinstance(self, StackPlant):
+            raise ValueError(
+                f"a body of {g.n_modules} stacked module(s) needs a StackPlant, got Plant"
+            )
+        lo, hi = _travel(g)
+        self.l_max = float(hi.max())
+        self.l_min = float(lo.min())
         self.t = 0.0
         n = self.n_tendons = g.n_tendons
         """Tendons (and motors, channels): ``geometry.n_tendons``."""
         # State as Python floats: three motors are too few for numpy to pay off per step.
         self._w = [0.0] * n  # output-shaft speeds [rad/s], + winds in
-        self._l = [self.l_max] * n  # tendon lengths [m]
+        self._l = hi.tolist()  # tendon lengths [m], at home
         self._s = list(self._l)  # play-operator state: the length the thread "reads"
         self._temp = np.zeros(n)  # thread temperature offsets [K]
         self._driven = [0.0] * n  # target speeds of the last step [rad/s]
@@ -604,6 +629,166 @@ def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     return tip, rot
 
 
+def _travel(geometry) -> tuple[np.ndarray, np.ndarray]:
+    """Each tendon's (shortest, rest) length [m], arrays of shape (n_tendons,)."""
+    if isinstance(geometry, StackGeometry):
+        return geometry.min_tendon_lengths, geometry.rest_lengths
+    n = geometry.n_tendons
+    return np.full(n, geometry.min_tendon_length), np.full(n, geometry.rest_length)
+
+
+class StackPlant(Plant):
+    """The physics twin of a stack of modules (issue 14): one motor and thread per tendon.
+
+    ``params.body.geometry`` is a :class:`~origami_lab.geometry.StackGeometry`; its
+    tendons, module by module, are the rig's channels and follow its routing: a tendon
+    ending at module k's top spans every module below, so its home is
+    ``StackGeometry.rest_lengths`` and its travel its own module's ``stroke`` below that
+    (:attr:`~origami_lab.geometry.StackGeometry.min_tendon_lengths`), with a limit switch
+    at both ends as on one module. Motors, threads (:func:`default_tendons`: each
+    module's threads, over their longer lengths), bridges, ADC and the history are
+    :class:`Plant`'s.
+
+    The shape: the tendons are taut, so the modules' configurations are
+    :func:`~origami_lab.kinematics.stack_tendons_to_configs` of the lengths (base up);
+    each module's units share its bend unevenly as one module's do
+    (:attr:`BodyParams.module_link_weights`, :func:`stack_uneven_tip`), the tip departs
+    from the PCC stack by a few millimetres per module. The truth's ``config`` has fields
+    (N, n_modules); its ``tip`` and ``tip_rotation`` are the top plate's.
+
+    Holding the lower modules' tendons and pulling an upper module's bends that module
+    alone; pulling a lower module's tendon with the upper tendons held bends the upper
+    module back the other way (its tendons keep their lengths over a changed path), as a
+    real stack routed this way does.
+    """
+
+    def __init__(self, params: PlantParams | None = None, seed: int = 0, **history) -> None:
+        if params is None:
+            params = PlantParams(body=BodyParams(geometry=StackGeometry.uniform(2)))
+        g = params.body.geometry
+        if not isinstance(g, StackGeometry):
+            raise ValueError(
+                "StackPlant needs params.body.geometry to be a StackGeometry, got "
+                f"{type(g).__name__} (use Plant for one module)"
+            )
+        super().__init__(params, seed, **history)
+        self.stack = g
+        """The stack's geometry."""
+        lo, hi = _travel(g)
+        self._lo, self._hi = lo.tolist(), hi.tolist()
+
+    def step(self, dt: float, duty) -> None:
+        """:meth:`Plant.step` with each tendon's own hard stops (its home and stroke)."""
+        if dt <= 0:
+            return
+        m = self.params.motor
+        tau, radius = m.time_constant, m.pulley_radius
+        decay = math.exp(-dt / tau)
+        h = 0.5 * self.params.thread.hysteresis
+        duty = tuple(duty)
+        if duty != self._duty:
+            db, scale = m.deadband, m.no_load_speed / (1.0 - m.deadband)
+            self._duty = duty
+            self._driven = [math.copysign(max(min(abs(u), 1.0) - db, 0.0) * scale, u) for u in duty]
+        for i, (target, lo, hi) in enumerate(zip(self._driven, self._lo, self._hi, strict=True)):
+            w = self._w[i]
+            new = self._l[i] - radius * (target * dt + (w - target) * tau * (1.0 - decay))
+            length = min(max(new, lo), hi)
+            self._w[i] = 0.0 if length != new else target + (w - target) * decay
+            self._l[i] = length
+            self._s[i] = min(max(self._s[i], length - h), length + h)
+        drift = self.params.thread.drift_k_per_sqrt_s
+        if drift > 0:
+            self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(self.n_tendons)
+        self.t += dt
+        self._record(self.t, self._l)
+
+    def time_to_limits(self, resolution: float = 0.5e-3) -> float:
+        """:meth:`Plant.time_to_limits` with each tendon's own switches."""
+        m = self.params.motor
+        v_max = m.no_load_speed * m.pulley_radius
+        margin = self.params.body.switch_margin
+        moving = [
+            min(x - lo, hi - x) - margin
+            for x, lo, hi, w, driven in zip(
+                self._l, self._lo, self._hi, self._w, self._driven, strict=True
+            )
+            if w or driven
+        ]
+        gaps = [g for g in moving if g > 0]
+        if not gaps:
+            return math.inf if not moving else resolution
+        return max(resolution, min(gaps) / v_max)
+
+    def limit_list(self) -> list[int]:
+        """:meth:`Plant.limit_list` with each tendon's own switches."""
+        margin = self.params.body.switch_margin
+        return [
+            1 if x <= lo + margin else -1 if x >= hi - margin else 0
+            for x, lo, hi in zip(self._l, self._lo, self._hi, strict=True)
+        ]
+
+    def tip_of(self, lengths) -> tuple[kinematics.Config, np.ndarray, Rotation]:
+        """The stack's true shape for tendon lengths (..., n_tendons) [m]:
+        (Config with fields (..., n_modules), tip (..., 3), top-plate rotation)."""
+        body = self.params.body
+        cfgs = kinematics.stack_tendons_to_configs(lengths, self.stack)
+        tip, rot = stack_uneven_tip(cfgs, body.module_link_weights, self.stack.plate_thickness)
+        return cfgs, tip, rot
+
+    def module_tops(self, lengths) -> np.ndarray:
+        """Where each module's top plate is [m], shape (..., n_modules, 3), for lengths
+        (..., n_tendons) [m] (the last is the tip of :meth:`tip_of`)."""
+        cfgs = kinematics.stack_tendons_to_configs(lengths, self.stack)
+        weights = self.params.body.module_link_weights
+        return stack_uneven_tip(cfgs, weights, self.stack.plate_thickness, every=True)[0]
+
+
+def stack_uneven_tip(
+    cfgs: kinematics.Config, weights, plate_thickness: float = 0.0, *, every: bool = False
+) -> tuple[np.ndarray, Rotation]:
+    """Tip of a stack of uneven modules: :func:`uneven_tip` per module, composed.
+
+    Module k's top is ``p_k = p_{k−1} + R_{k−1}(plate·e_z + tip_k)``, ``R_k = R_{k−1} rot_k``
+    (the plates between modules are ``plate_thickness`` [m] thick). With equal weights
+    this is :func:`origami_lab.kinematics.stack_tip_position` with ``arc=True``.
+
+    Parameters
+    ----------
+    cfgs : Config
+        Fields of shape (..., n_modules).
+    weights : sequence of arrays
+        Each module's share of its bend per unit (:attr:`BodyParams.module_link_weights`).
+    every : bool
+        Return every module's top, (..., n_modules, 3), instead of the last.
+
+    Returns
+    -------
+    tip : ndarray, shape (..., 3) (or (..., n_modules, 3) with ``every``)
+    rotation : Rotation
+        The top plate's orientation, one per leading index (flattened).
+    """
+    L, phi, theta = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in cfgs))
+    if L.ndim == 0 or L.shape[-1] != len(weights):
+        raise ValueError(
+            f"cfgs need a last axis of {len(weights)} (one per module), got shape {L.shape}"
+        )
+    lead = L.shape[:-1]
+    flat = [x.reshape(-1, L.shape[-1]) for x in (L, phi, theta)]
+    p = np.zeros((flat[0].shape[0], 3))
+    rot = Rotation.identity(len(p))
+    tops = []
+    for k, w in enumerate(weights):
+        tip_k, rot_k = uneven_tip(kinematics.Config(*(x[:, k] for x in flat)), w)
+        if k:
+            tip_k = tip_k + np.array([0.0, 0.0, plate_thickness])
+        p = p + rot.apply(tip_k)
+        rot = rot * rot_k
+        tops.append(p)
+    out = np.stack(tops, axis=-2) if every else p
+    return out.reshape(*lead, *out.shape[1:]), rot
+
+
 # The trackers moved to origami_lab.rig.trackers (they watch a TruthSource, not a plant);
 # their names stay importable from here.
 from origami_lab.rig.trackers import (  # noqa: E402
@@ -615,6 +800,6 @@ from origami_lab.rig.trackers import (  # noqa: E402
 
 __all__ = [
     "BodyParams", "MocapParams", "MocapTracker", "MotorParams", "Plant", "PlantParams",
-    "SensorParams", "ThreadParams", "Truth", "VideoParams", "VideoTracker",
-    "amplified_sensor", "tendon_resistance_range", "uneven_tip",
+    "SensorParams", "StackPlant", "ThreadParams", "Truth", "VideoParams", "VideoTracker",
+    "amplified_sensor", "stack_uneven_tip", "tendon_resistance_range", "uneven_tip",
 ]  # fmt: skip

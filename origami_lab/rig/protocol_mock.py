@@ -18,6 +18,13 @@ mean the same on every simulated rig, :mod:`origami_lab.rig.urls`):
 ``tendons=N``
     N tendons evenly spaced from +y (default 3, the paper's): the plant, the firmware
     model and HELLO's ``n_channels`` follow.
+``modules=N``
+    A stack of N = 1 … 3 modules (:meth:`~origami_lab.geometry.StackGeometry.uniform`
+    of the ``tendons=`` module), its tendons routed as
+    :class:`~origami_lab.geometry.StackGeometry` says, one motor and channel each
+    (HELLO declares N·tendons channels): the plant is a
+    :class:`~origami_lab.rig.plant.StackPlant` and the truth carries every module's
+    configuration. Default 1, the single module (:class:`~origami_lab.rig.plant.Plant`).
 ``drop=P``, ``corrupt=P``
     Probability per byte, in each direction, that a byte is lost or replaced by a random
     one (the decoders must cope).
@@ -58,15 +65,16 @@ import time
 import numpy as np
 from serial.serialutil import PortNotOpenError, SerialException
 
-from origami_lab.geometry import even_tendon_angles
+from origami_lab.geometry import StackGeometry, even_tendon_angles
 from origami_lab.rig import urls
 from origami_lab.rig.firmware_model import FirmwareModel
-from origami_lab.rig.plant import Plant, PlantParams, amplified_sensor
+from origami_lab.rig.plant import Plant, PlantParams, StackPlant, amplified_sensor
 from origami_lab.rig.truth import TruthSource
 from origami_lab.rig.virtual import VirtualLine
 
 OPTIONS = {
     **urls.COMMON,
+    "modules": urls.MODULES,
     "drop": urls.PROBABILITY,
     "corrupt": urls.PROBABILITY,
     "disconnect_after": urls.TIME,
@@ -81,12 +89,18 @@ def _parse(url: str) -> dict:
     return urls.parse_url(url, "mock", OPTIONS)[1]
 
 
-def plant_params(tendons: int = 3, chain: str = "paper", noise: float | None = None) -> PlantParams:
+def plant_params(tendons: int = 3, chain: str = "paper", noise: float | None = None,
+                 modules: int = 1) -> PlantParams:  # fmt: skip
     """The plant behind a simulated rig's URL options: ``tendons`` evenly spaced
-    (the paper's three by default), the ``chain`` readout, the ADC ``noise`` [V rms]."""
+    (the paper's three by default), the ``chain`` readout, the ADC ``noise`` [V rms], and
+    with ``modules`` > 1 a stack of that many such modules
+    (:meth:`StackGeometry.uniform <origami_lab.geometry.StackGeometry.uniform>`)."""
     params = PlantParams()
     if tendons != len(params.body.geometry.tendon_angles):
         g = dataclasses.replace(params.body.geometry, tendon_angles=even_tendon_angles(tendons))
+        params = dataclasses.replace(params, body=dataclasses.replace(params.body, geometry=g))
+    if modules > 1:
+        g = StackGeometry.uniform(modules, params.body.geometry)
         params = dataclasses.replace(params, body=dataclasses.replace(params.body, geometry=g))
     if chain == "amplified":
         params = dataclasses.replace(params, sensor=amplified_sensor(params))
@@ -109,7 +123,9 @@ class Serial(VirtualLine):
             raise SerialException("Port must be configured before it can be used.")
         o = _parse(self._port)
         self.options = o
-        self.plant = Plant(plant_params(o["tendons"], o["chain"], o["noise"]), seed=o["seed"])
+        params = plant_params(o["tendons"], o["chain"], o["noise"], o["modules"])
+        plant = StackPlant if o["modules"] > 1 else Plant
+        self.plant = plant(params, seed=o["seed"])
         seeds = np.random.SeedSequence([o["seed"], 0x6D6F636B]).spawn(3)
         self._rng_up, self._rng_down = (np.random.default_rng(s) for s in seeds[:2])
         board_id = int(np.random.default_rng(seeds[2]).integers(1, 2**32))

@@ -37,7 +37,8 @@ class Truth(NamedTuple):
     lengths: np.ndarray
     """Tendon lengths [m], shape (N, n_tendons)."""
     config: Config
-    """Configuration by eq. (3) of the lengths."""
+    """Configuration by eq. (3) of the lengths; a stack's has fields (N, n_modules), each
+    module's (:func:`~origami_lab.kinematics.stack_tendons_to_configs`)."""
     tip: np.ndarray
     """True tip position [m] in the base frame, shape (N, 3) (not exactly PCC)."""
     tip_rotation: Rotation
@@ -64,7 +65,8 @@ class TruthSource:
 
     @property
     def geometry(self):
-        """The body's :class:`~origami_lab.geometry.ManipulatorGeometry`."""
+        """The body's :class:`~origami_lab.geometry.ManipulatorGeometry` (a
+        :class:`~origami_lab.geometry.StackGeometry` for a stack)."""
         return self._plant.params.body.geometry
 
     @property
@@ -100,7 +102,8 @@ class TruthSource:
         flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
         cfg, tip, rot = self.tip_of(flat)
         shape = tb.shape
-        cfg = Config(*(np.reshape(x, shape) for x in cfg))
+        cfg = Config(*(np.reshape(x, (*shape, *np.shape(x)[1:])) for x in cfg))  # a stack's
+        # configurations keep their module axis
         rot = rot if shape else rot[0]
         return Truth(tb if shape else float(tb), np.reshape(lengths, (*shape, -1)), cfg,
                      np.reshape(tip, (*shape, 3)), rot)  # fmt: skip

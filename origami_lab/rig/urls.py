@@ -16,6 +16,11 @@ Every option means the same wherever it is accepted:
 ``tendons=N``
     Number of tendons (channels), N ≥ 3, evenly spaced from +y
     (:func:`origami_lab.geometry.even_tendon_angles`); default 3, the paper's.
+``modules=N``
+    (``mock://``) A stack of N = 1 … 3 modules of ``tendons`` each
+    (:meth:`origami_lab.geometry.StackGeometry.uniform`): N·tendons channels, module by
+    module, at most :data:`~origami_lab.rig.wire.MAX_CHANNELS`; default 1. A stack reads
+    on the paper's chain only (the amplified design is made for one module's threads).
 
 Each backend adds its own (see its module docstring) and lists which it takes.
 """
@@ -40,10 +45,10 @@ class Option(NamedTuple):
     expected: str
 
 
-def _whole(lo: int) -> Callable[[str], int]:
+def _whole(lo: int, hi: float = math.inf) -> Callable[[str], int]:
     def parse(v: str) -> int:
         x = int(v)
-        if x < lo:
+        if not lo <= x <= hi:
             raise ValueError
         return x
 
@@ -86,6 +91,7 @@ NOISE = Option(None, _number(0.0), "must be a noise level >= 0 [V rms]")
 CHAIN = Option("paper", choice("paper", "amplified"), "must be one of ('paper', 'amplified')")
 TENDONS = Option(wire.N_CHANNELS, _whole(3),
                  f"must be a whole number of tendons in [3, {wire.MAX_CHANNELS}]")  # fmt: skip
+MODULES = Option(1, _whole(1, 3), "must be a whole number of modules in [1, 3]")
 PROBABILITY = Option(0.0, _probability, "is a probability in [0, 1]")
 TIME = Option(None, _number(0.0), "must be a time >= 0 [s]")
 COMMON = {"seed": SEED, "speed": SPEED, "noise": NOISE, "chain": CHAIN, "tendons": TENDONS}
@@ -121,4 +127,22 @@ def parse_url(url: str, scheme: str, options: dict[str, Option], *,
             raise SerialException(f"{url}: {key} {options[key].expected}, got {v}") from None
     if "tendons" in out and out["tendons"] > wire.MAX_CHANNELS:
         raise SerialException(f"{url}: tendons {TENDONS.expected}, got {out['tendons']}")
+    if "modules" in out:
+        _check_stack(url, out)
     return urllib.parse.unquote(where), out
+
+
+def _check_stack(url: str, out: dict[str, Any]) -> None:
+    """A stack's options together: its channels fit a board, its readout reads it."""
+    n, tendons = out["modules"], out.get("tendons", wire.N_CHANNELS)
+    if n * tendons > wire.MAX_CHANNELS:
+        raise SerialException(
+            f"{url}: {n} modules of {tendons} tendons need {n * tendons} channels, more than "
+            f"the {wire.MAX_CHANNELS} a board may declare"
+        )
+    if n > 1 and out.get("chain") == "amplified":
+        raise SerialException(
+            f"{url}: chain=amplified is designed for one module's threads (about 9.4–10.7 Ω); "
+            "a stack's upper tendons read more (origami_lab.rig.plant.default_tendons): "
+            "use chain=paper"
+        )

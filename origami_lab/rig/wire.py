@@ -132,8 +132,9 @@ class MessageSpec:
 N_CHANNELS = 3
 """The default channel count: the paper's three tendons. A board declares its own in
 HELLO (``n_channels``); SAMPLE and SET_MOTORS carry one value per channel."""
-MAX_CHANNELS = 8
-"""Most channels a board may declare (the flags word has a limit bit for each)."""
+MAX_CHANNELS = 9
+"""Most channels a board may declare (the flags word has a limit bit for each): three
+stacked modules of three tendons (issue 14)."""
 
 CHAINS = {"unknown": 0, "paper": 1, "amplified": 2}
 """Readout circuit ids a HELLO may declare (``chain``): 0 says nothing (a board that does

@@ -23,8 +23,8 @@
 #ifndef ORIGAMI_N_CHANNELS
 #define ORIGAMI_N_CHANNELS 3
 #endif
-#if ORIGAMI_N_CHANNELS < 1 || ORIGAMI_N_CHANNELS > 8
-#error "ORIGAMI_N_CHANNELS must be 1..8"
+#if ORIGAMI_N_CHANNELS < 1 || ORIGAMI_N_CHANNELS > 9
+#error "ORIGAMI_N_CHANNELS must be 1..9"
 #endif
 
 /* readout circuits a HELLO declares (chain) */
@@ -54,6 +54,7 @@
 #define FLAG_LIMIT_6 0x80 /* tendon 6 is at a travel limit */
 #define FLAG_LIMIT_7 0x100 /* tendon 7 is at a travel limit */
 #define FLAG_LIMIT_8 0x200 /* tendon 8 is at a travel limit */
+#define FLAG_LIMIT_9 0x400 /* tendon 9 is at a travel limit */
 
 /* ERROR codes */
 #define ERR_BAD_LENGTH 1 /* the body length does not match the type */
