@@ -1,6 +1,7 @@
 """3D view of the folded manipulator with meshcat: live in a notebook, or as an HTML file.
 
-Three settings, one scene (:class:`~origami_lab.viewer.scene.ManipulatorScene`):
+Three settings, one scene (:class:`~origami_lab.viewer.scene.ManipulatorScene`; a stack of
+modules: :class:`~origami_lab.viewer.stack.StackScene` and ``StackViewer``):
 
 (a) **local Jupyter** — ``v = ManipulatorViewer()`` serves the page on 127.0.0.1 from a
     background thread; ``v`` (or ``display(v.show())``) puts it inline in the cell;
@@ -25,10 +26,13 @@ from origami_lab.viewer.export import export_html
 from origami_lab.viewer.live import ManipulatorViewer, display_url
 from origami_lab.viewer.scene import ManipulatorScene, TipTrail, ViewerStyle
 from origami_lab.viewer.server import ViewerServer
+from origami_lab.viewer.stack import StackScene, StackViewer
 
 __all__ = [
     "ManipulatorScene",
     "ManipulatorViewer",
+    "StackScene",
+    "StackViewer",
     "TipTrail",
     "ViewerServer",
     "ViewerStyle",

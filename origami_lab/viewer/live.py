@@ -231,9 +231,7 @@ class ManipulatorViewer:
         unit_mesh=None,
         ring_height: float | None = None,
     ) -> None:
-        self.scene = ManipulatorScene(
-            pattern, geometry, style, unit_mesh=unit_mesh, ring_height=ring_height
-        )
+        self.scene = self._make_scene(pattern, geometry, style, unit_mesh, ring_height)
         self.geometry = self.scene.geometry
         self.base_url = base_url
         self._trail = TipTrail(self.scene.style.trail_length, self.scene.style.trail_step)
@@ -246,9 +244,18 @@ class ManipulatorViewer:
         self._server = ViewerServer(port)
         self._server.send_commands(self.scene.static_commands())
         self._server.set_layout(self.scene.paths)
-        rest = kinematics.Config(self.geometry.rest_length, 0.0, 0.0)
-        self.update(rest)
+        self.update(self._rest_config())
         self.clear_trail()
+
+    def _make_scene(self, pattern, geometry, style, unit_mesh, ring_height) -> ManipulatorScene:
+        """The scene this viewer draws (a subclass may draw another)."""
+        return ManipulatorScene(
+            pattern, geometry, style, unit_mesh=unit_mesh, ring_height=ring_height
+        )
+
+    def _rest_config(self) -> kinematics.Config:
+        """The shape drawn first: the tube at rest."""
+        return kinematics.Config(self.geometry.rest_length, 0.0, 0.0)
 
     # -- where to look ---------------------------------------------------------------
 

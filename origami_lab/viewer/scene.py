@@ -450,7 +450,7 @@ class ManipulatorScene:
 
     def _view_commands(self) -> list[dict]:
         s = self.style
-        reach = self.geometry.rest_length
+        reach = self._reach()
         box_h = s.motor_box[2]
         cmds = [
             SetProperty("top_color", list(s.background[0]), _path("/Background")).lower(),
@@ -495,7 +495,7 @@ class ManipulatorScene:
             ),
         ]
         # The tendons leave the base holes for the pulleys in the box.
-        holes = np.column_stack([g.tendon_holes, np.zeros(g.n_tendons)])
+        holes = np.column_stack([self._base_holes(), np.zeros(g.n_tendons)])
         below = holes * [1, 1, 0] + [0, 0, plate_z - 1e-3]
         lead = mg.TriangularMeshGeometry(*prism_mesh(8, s.tendon_radius))
         ends = segment_transforms(below, holes)
@@ -509,6 +509,14 @@ class ManipulatorScene:
                 )
             )
         return cmds
+
+    def _reach(self) -> float:
+        """Height [m] the camera frames: the tube at rest."""
+        return self.geometry.rest_length
+
+    def _base_holes(self) -> np.ndarray:
+        """(n_tendons, 2) tendon holes [m] in the base plate."""
+        return self.geometry.tendon_holes
 
     # -- moving part ---------------------------------------------------------------
 

@@ -1,0 +1,256 @@
+"""A stack of modules (issue 14) as a meshcat scene, and its live viewer.
+
+:class:`StackScene` is :class:`~origami_lab.viewer.scene.ManipulatorScene` over the whole
+stack (:class:`~origami_lab.geometry.StackGeometry`): the same static parts and the same
+fixed order of moving nodes, numbered along the whole backbone of
+:func:`~origami_lab.kinematics.stack_backbone` (Σ n_links units and rings, base first),
+and in addition
+
+* **plates** — one rigid plate between each two modules (``/origami/plates/k`` on top of
+  module k), wider than the tube; drawn ``plate_thickness`` thick, or 2 mm when the
+  geometry takes them as thin (0);
+* **tendons** — every tendon of the stack, in its own colour (module 1's in the single
+  module's red, green, blue), from the base through every module it passes to its own
+  module's top (:func:`~origami_lab.kinematics.stack_tendon_paths`): Σ n_links segments
+  each, the ones above a tendon's end folded to nothing at its end.
+
+A frame is drawn from the stack's configurations, a ``Config`` whose fields have one
+value per module (base first).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from origami_lab import kinematics
+from origami_lab.geometry import StackGeometry
+from origami_lab.viewer._meshcat import geometry as mg
+from origami_lab.viewer.live import ManipulatorViewer
+from origami_lab.viewer.page import pack_frame
+from origami_lab.viewer.scene import (
+    ROOT,
+    ManipulatorScene,
+    ViewerStyle,
+    _material,
+    _set_object,
+    ghost_kind,
+    link_transforms,
+    prism_mesh,
+    segment_transforms,
+    translations,
+)
+
+STACK_TENDON_COLORS = (
+    0xD62728, 0x2CA02C, 0x1F77B4,  # module 1: the single module's (plots.TENDON_COLOURS)
+    0xFF7F0E, 0x9467BD, 0x17BECF,  # module 2
+    0x8C564B, 0xE377C2, 0xBCBD22,  # module 3
+)  # fmt: skip
+"""Tendon colours of a stack, module by module (matplotlib's tab10)."""
+
+PLATE_COLOR = 0x3C4450
+"""The plates between modules: darker than the rings."""
+PLATE_DRAWN_THICKNESS = 2e-3
+"""[m] How thick a plate the geometry takes as thin (``plate_thickness`` 0) is drawn."""
+PLATE_OVERHANG = 6e-3
+"""[m] How far a plate reaches beyond the tube's outer surface (display only)."""
+CAMERA_DISTANCE = 0.8
+"""The camera sits this many rest heights of the stack from the middle, along each
+axis (one module's view takes 1.2)."""
+
+
+class StackScene(ManipulatorScene):
+    """Static meshcat commands and per-frame transforms of a stack of modules.
+
+    Parameters
+    ----------
+    stack : StackGeometry, optional
+        The stack; default two of the paper's modules (``StackGeometry.uniform(2)``).
+    pattern, unit_mesh, ring_height
+        The unit drawn in every link of every module, as for
+        :class:`~origami_lab.viewer.scene.ManipulatorScene`.
+    style : ViewerStyle, optional
+        Default: :class:`ViewerStyle` with :data:`STACK_TENDON_COLORS`.
+    """
+
+    def __init__(
+        self,
+        stack: StackGeometry | None = None,
+        pattern=None,
+        style: ViewerStyle | None = None,
+        *,
+        unit_mesh=None,
+        ring_height: float | None = None,
+    ) -> None:
+        stack = StackGeometry.uniform(2) if stack is None else kinematics.as_stack(stack)
+        style = ViewerStyle(tendon_colors=STACK_TENDON_COLORS) if style is None else style
+        super().__init__(pattern, stack, style, unit_mesh=unit_mesh, ring_height=ring_height)
+        plates = [f"{ROOT}/plates/{k}" for k in range(1, stack.n_modules)]
+        self._slices["plates"] = slice(len(self.paths), len(self.paths) + len(plates))
+        self.paths = (*self.paths, *plates)
+        self.plate_radius = self.outer_radius + PLATE_OVERHANG
+        """[m] Radius of the plates as drawn."""
+
+    @property
+    def stack(self) -> StackGeometry:
+        """The stack drawn (also :attr:`geometry`)."""
+        return self.geometry
+
+    def _reach(self) -> float:
+        return self.stack.rest_height
+
+    def _base_holes(self) -> np.ndarray:
+        beta = np.asarray(self.stack.tendon_angles)
+        r = np.asarray(self.stack.tendon_radii)[:, None]
+        return r * np.stack([np.cos(beta), np.sin(beta)], axis=-1)
+
+    def _view_commands(self) -> list[dict]:
+        # The single module's view, the camera closer: a stack is tall and thin, and at
+        # the module's 1.2 heights away it fills a third of the picture.
+        cmds = super()._view_commands()
+        camera = cmds[-1]
+        assert camera["property"] == "position", camera  # the last: where the camera is
+        camera["value"] = [CAMERA_DISTANCE * self._reach()] * 3
+        return cmds
+
+    def static_commands(self) -> list[dict]:
+        """:meth:`ManipulatorScene.static_commands` and the plates between modules."""
+        cmds = super().static_commands()
+        thick = self.stack.plate_thickness or PLATE_DRAWN_THICKNESS
+        plate = mg.TriangularMeshGeometry(*prism_mesh(48, self.plate_radius, thick))
+        mat = _material(PLATE_COLOR)
+        cmds += [_set_object(path, plate, mat) for path in self._group("plates")]
+        return cmds
+
+    def tip(self, cfg: kinematics.Config) -> np.ndarray:
+        """The stack's tip (3,) [m], eq. (2) per module (:func:`stack_tip_position`)."""
+        return kinematics.stack_tip_position(self._configs(cfg, "cfg"), self.stack)
+
+    def transforms(self, cfg: kinematics.Config, ghost=None, trail=None) -> np.ndarray:
+        """Transforms of every moving node, shape (len(paths), 4, 4), for one frame.
+
+        Parameters
+        ----------
+        cfg : Config
+            The stack's shape: fields of shape (n_modules,), base module first.
+        ghost : Config of the stack, array (3,), or None
+            A second shape (e.g. the plant's truth), a tip [m], or nothing.
+        trail : array (k, 3), optional
+            Past tip positions [m], newest first (:class:`TipTrail`).
+        """
+        stack = self.stack
+        cfgs = self._configs(cfg, "cfg")
+        m = np.zeros((len(self.paths), 4, 4))
+        frames = kinematics.stack_backbone(cfgs, stack)
+        tops = kinematics.stack_frames(cfgs, stack)
+        plate = np.eye(4)
+        plate[2, 3] = stack.plate_thickness
+        units = []
+        for k, module in enumerate(stack.modules):
+            local = link_transforms(
+                kinematics.Config(*(x[k] for x in cfgs)), module.n_links, self.pitch
+            )
+            units.append(local if k == 0 else tops[k] @ plate @ local)
+        m[self._slices["units"]] = np.concatenate(units)
+        m[self._slices["rings"]] = frames[1:]
+        paths = kinematics.stack_tendon_paths(cfgs, stack)  # (N + 1, T, 3), NaN above the ends
+        ends = np.cumsum([mod.n_links for mod in stack.modules])[list(stack.tendon_module)]
+        paths = np.where(np.isnan(paths), paths[ends, np.arange(stack.n_tendons)], paths)
+        seg = segment_transforms(paths[:-1], paths[1:])  # (N, T, 4, 4)
+        m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(-1, 4, 4)
+        lift = np.eye(4)
+        if stack.plate_thickness == 0:  # a thin plate straddles the joint
+            lift[2, 3] = -PLATE_DRAWN_THICKNESS / 2
+        m[self._slices["plates"]] = tops[1:-1] @ lift
+        tip = frames[-1, :3, 3]
+        radius = self.style.tip_radius
+        m[self._slices["tip"]] = translations(tip, radius)[None]
+        m[self._slices["trail"]] = self._trail_transforms(tip, trail)
+        m[self._slices["ghost_links"]] = np.eye(4)
+        m[self._slices["ghost_rings"]] = np.eye(4)
+        m[self._slices["ghost_tip"]] = translations(tip, 1.4 * radius)[None]
+        kind = ghost_kind(ghost)
+        if kind == "shape":
+            gframes = kinematics.stack_backbone(self._configs(ghost, "ghost"), stack)
+            origins = gframes[:, :3, 3]
+            m[self._slices["ghost_links"]] = segment_transforms(origins[:-1], origins[1:])
+            m[self._slices["ghost_rings"]] = gframes[1:]
+            m[self._slices["ghost_tip"]] = translations(origins[-1], 1.4 * radius)[None]
+        elif kind == "tip":
+            m[self._slices["ghost_tip"]] = translations(np.asarray(ghost, float), 1.4 * radius)[
+                None
+            ]
+        return m
+
+    def _configs(self, cfg, what: str) -> kinematics.Config:
+        n = self.stack.n_modules
+        try:
+            L, phi, theta = (np.asarray(x, dtype=float) for x in cfg)
+            L, phi, theta = np.broadcast_arrays(L, phi, theta)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{what} must be a Config of the stack's {n} modules") from err
+        if L.shape != (n,) or not np.all(L > 0):
+            raise ValueError(
+                f"{what} must be a Config with fields of shape ({n},) (one per module) and "
+                f"L > 0 m, got {cfg!r}"
+            )
+        return kinematics.Config(L, phi, theta)
+
+
+class StackViewer(ManipulatorViewer):
+    """A live meshcat view of a stack of modules, served on loopback.
+
+    :class:`~origami_lab.viewer.ManipulatorViewer` drawing a :class:`StackScene`:
+    ``update(cfgs)`` takes the stack's configurations (fields (n_modules,)),
+    ``update_tendons(lengths)`` its tendon lengths (n_tendons,), solved base up.
+
+    Parameters
+    ----------
+    stack : StackGeometry, optional
+        Default two of the paper's modules.
+    pattern, style, port, base_url
+        As for :class:`~origami_lab.viewer.ManipulatorViewer`.
+    """
+
+    def __init__(
+        self,
+        stack: StackGeometry | None = None,
+        *,
+        pattern=None,
+        style: ViewerStyle | None = None,
+        port: int = 0,
+        base_url: str | None = None,
+    ) -> None:
+        super().__init__(stack, pattern=pattern, style=style, port=port, base_url=base_url)
+
+    def _make_scene(self, pattern, geometry, style, unit_mesh, ring_height) -> StackScene:
+        return StackScene(geometry, pattern, style, unit_mesh=unit_mesh, ring_height=ring_height)
+
+    def _rest_config(self) -> kinematics.Config:
+        n = self.geometry.n_modules
+        rest = np.array([m.rest_length for m in self.geometry.modules])
+        return kinematics.Config(rest, np.zeros(n), np.zeros(n))
+
+    def update(self, cfg: kinematics.Config, ghost=None) -> None:
+        """Draw the stack's configurations ``cfg`` (fields (n_modules,)) and a ghost."""
+        cfg = self.scene._configs(cfg, "cfg")
+        kind = ghost_kind(ghost)
+        tip = self.scene.tip(cfg)
+        transforms = self.scene.transforms(cfg, ghost, self._trail.push(tip))
+        if kind != self._ghost_kind:
+            self._server.send_commands(self.scene.ghost_commands(kind))
+            self._ghost_kind = kind
+        self._server.send_frame(pack_frame(transforms))
+        self.config, self.tip, self._ghost, self.transforms = cfg, tip, ghost, transforms
+        self.n_updates += 1
+
+    def update_tendons(self, lengths, ghost=None) -> None:
+        """Draw the shape of the stack's tendon lengths (n_tendons,) [m], base up
+        (:func:`~origami_lab.kinematics.stack_tendons_to_configs`)."""
+        self.update(kinematics.stack_tendons_to_configs(lengths, self.geometry), ghost)
+
+    def __repr__(self) -> str:
+        n = self.geometry.n_modules
+        return f"<StackViewer of {n} modules at {self.url} ({self.n_clients} browser(s))>"
+
+
+__all__ = ["STACK_TENDON_COLORS", "StackScene", "StackViewer"]
