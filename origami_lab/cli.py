@@ -7,6 +7,7 @@ Each subcommand is a small function ``_cmd_<name>(args) -> int`` registered in
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from origami_lab import __version__
@@ -61,6 +62,8 @@ def _cmd_pattern(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"origami-lab pattern: error: {err}", file=sys.stderr)
         return 2
+    if args.modules > 1:
+        return _write_stack_parts(pattern, args.modules, Path(args.out))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"yoshimura_{pattern.n_units}units_{pattern.n_sides}sides"
@@ -76,6 +79,37 @@ def _cmd_pattern(args: argparse.Namespace) -> int:
         f"folded: rest height {pattern.rest_height * 1e3:.1f} mm, stroke "
         f"{pattern.stroke * 1e3:.1f} mm, d = {pattern.tendon_hole_radius * 1e3:.2f} mm"
     )
+    print(f"laser: {pattern.laser.describe()}")
+    return 0
+
+
+def _write_stack_parts(pattern, modules: int, out) -> int:
+    """``pattern --modules N``: one tube per module and the plates between them."""
+    from origami_lab.fabrication.stack import stack_fabrication
+    from origami_lab.geometry import ManipulatorGeometry, StackGeometry
+
+    try:
+        stack = StackGeometry.uniform(modules, ManipulatorGeometry.from_pattern(pattern))
+        parts = stack_fabrication(stack, pattern)
+        for part in parts.modules:
+            part.pattern.layout()  # fits the sheet, before anything is written
+    except ValueError as err:
+        print(f"origami-lab pattern: error: {err}", file=sys.stderr)
+        return 2
+    files = parts.write(out)
+    print(f"wrote {len(files)} files into {out}: " + ", ".join(f.name for f in files))
+    for part in parts.modules:
+        print(
+            f"module {part.module}: turned {math.degrees(part.turn):.0f}°, "
+            f"{part.pattern.n_holes} tendon holes, {len(part.pattern.through_holes)} through "
+            f"holes for tendons {', '.join(map(str, part.through_tendons)) or 'none'}"
+        )
+    for plate in parts.plates:
+        print(
+            f"plate {plate.module}: Ø {2 * plate.radius * 1e3:.1f} mm, holes for tendons "
+            f"{', '.join(map(str, plate.tendons))} (tendons {', '.join(map(str, plate.anchored))} "
+            f"tied there); {plate.laser.material}"
+        )
     print(f"laser: {pattern.laser.describe()}")
     return 0
 
@@ -176,6 +210,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="vls230",
         help="vls230 (default, 406×305 mm bed), A3, A4, letter, or WxH in mm "
         "(at most 3210×2210, the largest laser bed)",
+    )
+    p.add_argument(
+        "--modules",
+        type=_number(int, 1, 3),
+        default=1,
+        help="a stack of 1-3 modules: one tube per module and the plates between (default 1)",
     )
     p.set_defaults(func=_cmd_pattern)
 

@@ -45,14 +45,16 @@ Units: SI (m, rad) in the API; the laser files are in millimetres.
 
 The code is split by job: :mod:`.pattern` (the parameters, derived geometry and creases),
 :mod:`.mesh` (the folded surface), :mod:`.nesting` (sheets and placing parts on them),
-:mod:`.export` (SVG, DXF and the laser settings) and :mod:`.plot`; every name is
-re-exported here.
+:mod:`.export` (SVG, DXF and the laser settings), :mod:`.plot`, and :mod:`.stack` (a stack
+of modules: a tube per module with through holes for the tendons above, and the plates
+between them, :func:`stack_fabrication`); the main names are re-exported here.
 """
 
 from origami_lab.fabrication._units import MM
 from origami_lab.fabrication.export import LaserSettings
 from origami_lab.fabrication.nesting import LARGEST_BED, SHEETS, Sheet, parse_sheet
 from origami_lab.fabrication.pattern import Segment, YoshimuraPattern
+from origami_lab.fabrication.stack import StackFabrication, StackPlate, stack_fabrication
 
 __all__ = [
     "LARGEST_BED",
@@ -61,6 +63,9 @@ __all__ = [
     "LaserSettings",
     "Segment",
     "Sheet",
+    "StackFabrication",
+    "StackPlate",
     "YoshimuraPattern",
     "parse_sheet",
+    "stack_fabrication",
 ]
