@@ -195,3 +195,24 @@ def test_mock_two_modules_end_to_end_bends_each_module_and_reconstructs_its_tip(
     # bend per module within 2° (median) of the truth
     bend = np.abs(traj.config.theta - truth.config.theta)
     assert np.all(np.median(bend, axis=0) < np.radians(2.0)), np.degrees(np.median(bend, 0))
+
+
+def test_the_video_tracker_follows_a_stacks_tendon_up_to_its_own_module():
+    from origami_lab.rig.trackers import VideoTracker
+
+    with rig.open_rig("mock://?modules=2&seed=5&speed=max") as r:
+        r.start_stream(50)
+        _drive(r, [0.8, 0, 0, 0, 0.8, 0], 0.5)
+        _, low = VideoTracker(seed=1).observe(r.truth_source, 1)
+        _, high = VideoTracker(seed=1).observe(r.truth_source, 5)
+        now = r.truth()
+    assert len(low) == G.n_links + 1 and len(high) == S2.n_links + 1  # ring by ring
+    top = high[f"marker {S2.n_links + 1}"]
+    cfgs = now.config
+    paths = k.stack_tendon_paths(k.Config(*(np.asarray(x)[None] for x in cfgs)), S2)[0]
+    end = paths[-1, 4]  # tendon 5 at the stack's top, in the image plane (u along 270°)
+    beta = S2.tendon_angles[4]
+    u = end[0] * np.cos(beta) + end[1] * np.sin(beta)
+    assert top["x"][-1] == pytest.approx(u, abs=2e-3) and top["y"][-1] == pytest.approx(
+        end[2], abs=2e-3
+    )

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from origami_lab import kinematics, mocap
+from origami_lab.geometry import StackGeometry
 from origami_lab.rig.truth import TruthSource, as_truth_source
 
 
@@ -201,8 +202,13 @@ class VideoTracker:
         truth = source.history()
         t = np.arange(truth.t[0], truth.t[-1], 1.0 / p.rate_hz)
         lengths = np.stack([np.interp(t, truth.t, col) for col in truth.lengths.T], -1)
-        cfg = kinematics.tendons_to_config(lengths, g)
-        points = kinematics.tendon_paths(cfg, g)[:, :, tendon - 1, :]  # (N, n+1, xyz)
+        if isinstance(g, StackGeometry):  # markers up the stack to the tendon's own module top
+            cfg = kinematics.stack_tendons_to_configs(lengths, g)
+            points = kinematics.stack_tendon_paths(cfg, g)[:, :, tendon - 1, :]
+            points = points[:, np.isfinite(points[0, :, 0])]
+        else:
+            cfg = kinematics.tendons_to_config(lengths, g)
+            points = kinematics.tendon_paths(cfg, g)[:, :, tendon - 1, :]  # (N, n+1, xyz)
         beta = g.tendon_angles[tendon - 1]
         u = points[..., 0] * np.cos(beta) + points[..., 1] * np.sin(beta)
         v = points[..., 2]
