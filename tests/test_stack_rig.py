@@ -17,7 +17,9 @@ from origami_lab.rig.plant import (
     Plant,
     PlantParams,
     StackPlant,
+    ThreadParams,
     stack_uneven_tip,
+    tendon_resistance_range,
 )
 
 G = ManipulatorGeometry()
@@ -108,6 +110,9 @@ def test_a_plant_refuses_a_stack_and_a_stack_plant_a_module():
 
 
 def test_the_stacks_threads_read_on_the_papers_chain_without_saturating():
+    lo, hi = tendon_resistance_range(_stack_params(S2).body, ThreadParams())
+    assert lo == pytest.approx(9.03, abs=0.01) and hi == pytest.approx(16.08, abs=0.01)
+    assert tendon_resistance_range(BodyParams(), ThreadParams())[1] == pytest.approx(10.5)
     plant = StackPlant(_stack_params(StackGeometry.uniform(3)), seed=1)
     adc = plant.params.sensor.chain.adc
     for duty in (np.zeros(9), np.ones(9)):

@@ -201,8 +201,8 @@ def default_tendons(geometry) -> tuple[thread.ConductiveThread, ...]:
 def tendon_resistance_range(body: BodyParams, threads: ThreadParams) -> tuple[float, float]:
     """Lowest and highest thread resistance [Ω] over the working range, all tendons."""
     th = threads.tendons or default_tendons(body.geometry)
-    lengths = np.array([body.geometry.min_tendon_length, body.geometry.rest_length])
-    r = np.array([t.resistance(lengths) for t in th])
+    lo, hi = _travel(body.geometry)  # each tendon's travel (a stack's differ)
+    r = np.array([t.resistance(np.array([a, b])) for t, a, b in zip(th, lo, hi, strict=True)])
     return float(r.min()), float(r.max())
 
 
