@@ -16,6 +16,10 @@ The board's HELLO declares what the host needs: the channel count (which sizes t
 samples, :attr:`Rig.sample_dtype`) and the readout circuit (:attr:`Rig.chain`). A
 simulated rig also declares its plant's truth, :meth:`Rig.truth`, for scoring only.
 
+``self_test(r)`` (:mod:`origami_lab.rig.selftest`) checks a newly built rig step by step
+and says in words what to fix; ``mock://?fault=…`` and ``sim://?fault=…`` give the
+simulated rigs the faults it finds (:mod:`origami_lab.rig.faults`).
+
 Importing this package registers those URL schemes with pyserial by appending the
 package to ``serial.protocol_handler_packages`` (the one piece of module-level state).
 """
@@ -37,6 +41,7 @@ from origami_lab.rig.driver import (
     list_ports,
     open_rig,
 )
+from origami_lab.rig.selftest import SelfTestReport, self_test
 
 
 def __getattr__(name: str):
@@ -55,6 +60,8 @@ __all__ = [
     "RigError",
     "RigProtocolError",
     "RigTimeout",
+    "SelfTestReport",
     "list_ports",
     "open_rig",
+    "self_test",
 ]

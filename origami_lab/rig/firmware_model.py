@@ -66,13 +66,18 @@ class FirmwareModel:
         Serial speed [bit/s]; with 10 bits per byte it bounds the frames per second.
     chain : str
         The readout circuit HELLO declares (a key of :data:`wire.CHAINS`).
+    fw_version : (int, int, int)
+        The version HELLO reports, default :data:`FIRMWARE_VERSION` (another one plays
+        a board flashed with an older kit).
 
     The channel count is the plant's (``plant.n_tendons``).
     """
 
     def __init__(self, plant: Plant, board_id: int = 0x0A1B2C3D, baudrate: int = 115200,
-                 chain: str = "paper") -> None:  # fmt: skip
+                 chain: str = "paper",
+                 fw_version: tuple[int, int, int] = FIRMWARE_VERSION) -> None:  # fmt: skip
         self.plant = plant
+        self.fw_version = tuple(fw_version)
         self.n_channels = plant.n_tendons
         self.chain = wire.CHAINS[chain]
         self.sample_bytes = wire.frame_size("SAMPLE", self.n_channels)
@@ -112,7 +117,7 @@ class FirmwareModel:
         return self._send(
             "HELLO",
             firmware=FIRMWARE_NAME,
-            fw_version=FIRMWARE_VERSION,
+            fw_version=self.fw_version,
             protocol=wire.PROTOCOL_VERSION,
             board_id=self.board_id,
             adc_bits=ADC_BITS,

@@ -30,6 +30,11 @@ mean the same on every simulated rig, :mod:`origami_lab.rig.urls`):
     Default 0: the board boots the instant the port opens.
 ``noise=V``
     ADC input noise [V rms], replacing :class:`~origami_lab.rig.plant.SensorParams`'s.
+``fault=KIND:ARGS,…``
+    Wiring faults between the plant and the firmware model (:mod:`origami_lab.rig.faults`:
+    ``open:2``, ``short:1-2``, ``r4:1:470``, ``reversed:1``, ``swapped:1-2``,
+    ``stuck:2``, ``dead-supply``, ``old-firmware``). The plant's truth stays healthy; a
+    student's hand on the switches is ``ser.bench`` (:class:`~origami_lab.rig.faults.Bench`).
 ``chain=paper|amplified``
     The readout behind the threads: ``paper`` (default), the paper's bridge straight
     into the Uno; ``amplified``, the kit's recommended circuit of hardware/bridge.md
@@ -60,7 +65,8 @@ from serial.serialutil import PortNotOpenError, SerialException
 
 from origami_lab.geometry import even_tendon_angles
 from origami_lab.rig import urls
-from origami_lab.rig.firmware_model import FirmwareModel
+from origami_lab.rig.faults import OLD_FIRMWARE, Bench, Coupling
+from origami_lab.rig.firmware_model import FIRMWARE_VERSION, FirmwareModel
 from origami_lab.rig.plant import Plant, PlantParams, amplified_sensor
 from origami_lab.rig.truth import TruthSource
 from origami_lab.rig.virtual import VirtualLine
@@ -71,6 +77,7 @@ OPTIONS = {
     "corrupt": urls.PROBABILITY,
     "disconnect_after": urls.TIME,
     "reset_on_open": urls.Option(0.0, urls.TIME.parse, urls.TIME.expected),
+    "fault": urls.FAULT,
 }
 """The options ``mock://`` takes (:mod:`origami_lab.rig.urls` says what each means)."""
 _MAX_IDLE_STEP = 0.05
@@ -113,10 +120,18 @@ class Serial(VirtualLine):
         seeds = np.random.SeedSequence([o["seed"], 0x6D6F636B]).spawn(3)
         self._rng_up, self._rng_down = (np.random.default_rng(s) for s in seeds[:2])
         board_id = int(np.random.default_rng(seeds[2]).integers(1, 2**32))
-        self.firmware = FirmwareModel(self.plant, board_id=board_id, baudrate=self._baudrate,
-                                      chain=o["chain"])  # fmt: skip
+        try:
+            coupling = Coupling(self.plant, o["fault"])
+        except ValueError as e:
+            raise SerialException(f"{self._port}: {e}") from None
+        old = any(f.kind == "old-firmware" for f in o["fault"])
+        self.firmware = FirmwareModel(coupling, board_id=board_id, baudrate=self._baudrate,
+                                      chain=o["chain"],
+                                      fw_version=OLD_FIRMWARE if old else FIRMWARE_VERSION)  # fmt: skip
         self.paced_by_reader = o["speed"] is None
         self._lock = threading.Lock()
+        self.bench = Bench(coupling, self._lock)
+        """A student's hand on the rig's switches (:class:`~origami_lab.rig.faults.Bench`)."""
         self._out = bytearray()
         self._t_sim = 0.0  # plant time [s]
         self._wall0 = time.monotonic()

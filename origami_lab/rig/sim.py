@@ -40,6 +40,12 @@ URL options (all optional):
 ``chain=paper | amplified``
     The readout circuit: the plant's, and the one the firmware is built to declare in
     HELLO (``make CHAIN=AMPLIFIED``).
+``fault=KIND:ARGS,…``
+    Wiring faults at the pins, between the plant and the chip
+    (:mod:`origami_lab.rig.faults`: ``open:2``, ``short:1-2``, ``r4:1:470``,
+    ``reversed:1``, ``swapped:1-2``, ``stuck:2``, ``dead-supply``): the firmware reads
+    and drives what it would on faulty hardware. A student's hand on the switches is
+    ``ser.bench`` (:class:`~origami_lab.rig.faults.Bench`).
 ``firmware=PATH``
     Run this ELF instead of building the repository's firmware. The source that is built
     otherwise is ``$ORIGAMI_LAB_FIRMWARE_DIR`` (default ``hardware/firmware`` of the
@@ -521,6 +527,7 @@ OPTIONS = {
     "bootloader": urls.Option(0, urls.SEED.parse, "must be 0 or 1"),
     "app": urls.Option("firmware", urls.choice("firmware", "erased"), "must be firmware or erased"),
     "firmware": urls.Option(None, str, "a path to an ELF"),
+    "fault": urls.FAULT,
 }
 """The options ``sim://`` takes (:mod:`origami_lab.rig.urls`)."""
 
@@ -533,6 +540,12 @@ def _parse(url: str) -> dict:
         raise SerialException(
             f"{url}: app=erased needs bootloader=1 (a chip with nothing in flash runs nothing)"
         )
+    if any(f.kind == "old-firmware" for f in opts["fault"]):
+        raise SerialException(
+            f"{url}: fault=old-firmware is mock:// only; run an older build with firmware=PATH"
+        )
+    if opts["fault"] and not opts["plant"]:
+        raise SerialException(f"{url}: fault= needs the plant (plant=1)")
     return opts
 
 
@@ -565,16 +578,23 @@ class Serial(serialposix.Serial):
                                bootloader=bootloader)  # fmt: skip
         self.plant = None
         self.truth_source = None
+        self.bench = None
         try:
             if o["plant"]:
+                from origami_lab.rig.faults import Bench, Coupling
                 from origami_lab.rig.plant import Plant
                 from origami_lab.rig.protocol_mock import plant_params
                 from origami_lab.rig.truth import TruthSource
 
                 params = plant_params(chain=o["chain"], noise=o["noise"])
                 self.plant = Plant(params, seed=o["seed"])
-                self.link = PlantLink(self.harness, self.plant, o["step_us"])
+                try:
+                    coupling = Coupling(self.plant, o["fault"])
+                except ValueError as e:
+                    raise SerialException(f"{self._port}: {e}") from None
+                self.link = PlantLink(self.harness, coupling, o["step_us"])
                 self.truth_source = TruthSource(self.plant, lock=self.link.lock)
+                self.bench = Bench(coupling, self.link.lock)
             url, self.portstr = self._port, self.harness.pty
             self._dtr_line = self._dtr_state  # opening is no edge: the chip boots below
             try:

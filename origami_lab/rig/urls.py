@@ -16,6 +16,10 @@ Every option means the same wherever it is accepted:
 ``tendons=N``
     Number of tendons (channels), N ≥ 3, evenly spaced from +y
     (:func:`origami_lab.geometry.even_tendon_angles`); default 3, the paper's.
+``fault=KIND:ARGS,…``
+    Wiring faults between the plant and the board (:mod:`origami_lab.rig.faults`):
+    ``open:2``, ``short:1-2``, ``r4:1:470``, ``reversed:1``, ``swapped:1-2``,
+    ``stuck:2`` (``stuck:2:open``), ``dead-supply``; ``old-firmware`` on ``mock://``.
 
 Each backend adds its own (see its module docstring) and lists which it takes.
 """
@@ -29,7 +33,7 @@ from typing import Any, NamedTuple
 
 from serial.serialutil import SerialException
 
-from origami_lab.rig import wire
+from origami_lab.rig import faults, wire
 
 
 class Option(NamedTuple):
@@ -88,6 +92,7 @@ TENDONS = Option(wire.N_CHANNELS, _whole(3),
                  f"must be a whole number of tendons in [3, {wire.MAX_CHANNELS}]")  # fmt: skip
 PROBABILITY = Option(0.0, _probability, "is a probability in [0, 1]")
 TIME = Option(None, _number(0.0), "must be a time >= 0 [s]")
+FAULT = Option((), faults.parse_faults, faults.EXPECTED)
 COMMON = {"seed": SEED, "speed": SPEED, "noise": NOISE, "chain": CHAIN, "tendons": TENDONS}
 """The options that mean the same on every simulated rig (module docstring)."""
 
