@@ -129,6 +129,34 @@ def _cmd_monitor(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_selftest(args: argparse.Namespace) -> int:
+    """Run the guided self-test on a rig; print each verdict, the table; 0 if all pass."""
+    from origami_lab import rig
+    from origami_lab.rig import selftest
+
+    url = args.url
+    if url is None:
+        ports = rig.list_ports()
+        if not ports:
+            why = "is the board plugged in? (or give a URL: origami-lab selftest mock://)"
+            print(f"origami-lab selftest: no Arduino-like serial port found: {why}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
+        url = ports[0].device
+    simulated = url.startswith(("mock:", "sim:"))
+    ask = "auto" if simulated or args.no_press else selftest.terminal_student()
+
+    def show(c: selftest.Check) -> None:
+        print(f"  {c.status:<4} {c.item}: {c.verdict}", file=sys.stderr, flush=True)
+
+    report = selftest.self_test(url, ask=ask, progress=sys.stderr, on_check=show,
+                                baudrate=args.baud)  # fmt: skip
+    print(report.table())
+    if args.save is not None:
+        print(f"saved {report.save(args.save)}")
+    return 0 if report.ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="origami-lab",
@@ -158,6 +186,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baud", type=_number(int, 300), default=115200,
                    help="serial speed (default 115200)")  # fmt: skip
     p.set_defaults(func=_cmd_monitor)
+
+    p = sub.add_parser("selftest", help="check a newly built rig step by step and say what to fix")
+    p.add_argument("url", nargs="?",
+                   help="mock://…, sim://…, webserial://, a serial port (default: the "
+                   "first Arduino found); mock://?fault=open:2 … shows a verdict")  # fmt: skip
+    p.add_argument(
+        "--save",
+        metavar="PATH",
+        help="write the JSON report there (a folder: selftest-<board id>.json)",
+    )
+    p.add_argument("--baud", type=_number(int, 300), default=115200,
+                   help="serial speed (default 115200)")  # fmt: skip
+    p.add_argument(
+        "--no-press",
+        action="store_true",
+        help="do not ask to press the limit switches (checks left out)",
+    )
+    p.set_defaults(func=_cmd_selftest)
 
     p = sub.add_parser("info", help="print the version and the default geometry")
     p.set_defaults(func=_cmd_info)

@@ -8,7 +8,8 @@ take them as one URL option, ``fault=``, a comma-separated list::
     mock://?fault=r4:1:470                    channel 1's bridge resistor R4 is 470 Ω
     mock://?fault=reversed:1                  motor 1 wired backwards
     mock://?fault=swapped:1-2                 motors 1 and 2 on each other's outputs
-    mock://?fault=stuck:2                     limit input 2 stuck closed (stuck:2:open: never closes)
+    mock://?fault=stuck:2                     limit input 2 stuck closed
+    mock://?fault=stuck:2:open                limit input 2 never closes
     mock://?fault=dead-supply                 the motor supply is off (or the drivers in standby)
     mock://?fault=old-firmware                HELLO reports an older firmware (mock:// only)
 
@@ -255,7 +256,9 @@ class Coupling:
     def press(self, channel: int, closed: bool = True) -> None:
         """Hold limit switch ``channel`` (from 0) closed, or let it go (:class:`Bench`)."""
         if not 0 <= channel < self.n_tendons:
-            raise ValueError(f"switch {channel + 1} does not exist: the rig has 1 to {self.n_tendons}")
+            raise ValueError(
+                f"switch {channel + 1} does not exist: the rig has 1 to {self.n_tendons}"
+            )
         (self._pressed.add if closed else self._pressed.discard)(channel)
         self._switch = bool(self._stuck or self._pressed)
 
@@ -275,7 +278,7 @@ class Bench:
         """Limit inputs (one per tendon)."""
 
     def press_switch(self, number: int, closed: bool = True) -> None:
-        """Press limit switch ``number`` (1..n, its pulled-in end), or release it (``closed=False``)."""
+        """Press limit switch ``number`` (1..n, its pulled-in end); ``closed=False``: let go."""
         with self._lock:
             self._coupling.press(int(number) - 1, closed)
 

@@ -125,9 +125,9 @@ class Serial(VirtualLine):
         except ValueError as e:
             raise SerialException(f"{self._port}: {e}") from None
         old = any(f.kind == "old-firmware" for f in o["fault"])
+        version = OLD_FIRMWARE if old else FIRMWARE_VERSION
         self.firmware = FirmwareModel(coupling, board_id=board_id, baudrate=self._baudrate,
-                                      chain=o["chain"],
-                                      fw_version=OLD_FIRMWARE if old else FIRMWARE_VERSION)  # fmt: skip
+                                      chain=o["chain"], fw_version=version)  # fmt: skip
         self.paced_by_reader = o["speed"] is None
         self._lock = threading.Lock()
         self.bench = Bench(coupling, self._lock)

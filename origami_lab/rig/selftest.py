@@ -54,9 +54,16 @@ from origami_lab.rig.faults import OPEN_OHM
 from origami_lab.rig.firmware_model import FIRMWARE_NAME, FIRMWARE_VERSION
 
 __all__ = [
-    "PULSE_DUTY", "PULSE_S", "STEPS", "Check", "Prompt", "SelfTestReport", "self_test",
-    "simulated_student", "terminal_student",
-]  # fmt: skip
+    "PULSE_DUTY",
+    "PULSE_S",
+    "STEPS",
+    "Check",
+    "Prompt",
+    "SelfTestReport",
+    "self_test",
+    "simulated_student",
+    "terminal_student",
+]
 
 STEPS = ("handshake", "resistance", "motors", "switches", "noise")
 """The steps, in the order they run."""
@@ -80,8 +87,10 @@ OFF_HOME_S = 0.15
 MAX_PULSE_OHM = 0.5
 """A pulse that moves any channel further than this [Ω] is stopped at once: about 14 mm
 on the kit's threads, twice what a pulse can move it."""
-THREAD_RANGE_OHM = (min(r[0] for r in thread.PAPER_TENDON_RANGES),
-                    max(r[1] for r in thread.PAPER_TENDON_RANGES))  # fmt: skip
+THREAD_RANGE_OHM = (
+    min(r[0] for r in thread.PAPER_TENDON_RANGES),
+    max(r[1] for r in thread.PAPER_TENDON_RANGES),
+)
 """The kit's threads over their working range [Ω] (the paper's 9.5–10.5 Ω, Sec. III-B)."""
 THREAD_TOLERANCE = 0.05
 """Relative margin on :data:`THREAD_RANGE_OHM` before a thread is out of range."""
@@ -192,10 +201,15 @@ class SelfTestReport:
         """JSON-ready: every field, the checks as dicts."""
         hello = None if self.hello is None else {k: _plain(v) for k, v in self.hello.items()}
         return {
-            "kind": "origami_lab.selftest", "version": 1, "url": self.url,
-            "started": self.started, "duration_s": self.duration_s, "ok": self.ok,
-            "hello": hello, "checks": [_plain(dataclasses.asdict(c)) for c in self.checks],
-        }  # fmt: skip
+            "kind": "origami_lab.selftest",
+            "version": 1,
+            "url": self.url,
+            "started": self.started,
+            "duration_s": self.duration_s,
+            "ok": self.ok,
+            "hello": hello,
+            "checks": [_plain(dataclasses.asdict(c)) for c in self.checks],
+        }
 
     def save(self, path) -> Path:
         """Write the report as JSON; a folder gets ``selftest-<board id>.json`` (the
@@ -245,7 +259,8 @@ class Prompt(NamedTuple):
 
 
 def simulated_student(bench) -> Callable[[Prompt], None]:
-    """An ``ask`` that does what it is asked on a simulated rig's :class:`~origami_lab.rig.faults.Bench`."""
+    """An ``ask`` that does what it asks on a simulated rig's bench
+    (:class:`~origami_lab.rig.faults.Bench`, ``ser.bench``)."""
 
     def ask(p: Prompt) -> None:
         bench.press_switch(p.switch, p.action == "press")
@@ -282,8 +297,14 @@ class _Progress:
             from tqdm.auto import tqdm
 
             file = self.progress if hasattr(self.progress, "write") else sys.stderr
-            self._bar = tqdm(total=total, desc=f"{name:<10}", unit="check", leave=True,
-                             file=file, bar_format="{desc} {bar} {n_fmt}/{total_fmt}")  # fmt: skip
+            self._bar = tqdm(
+                total=total,
+                desc=f"{name:<10}",
+                unit="check",
+                leave=True,
+                file=file,
+                bar_format="{desc} {bar} {n_fmt}/{total_fmt}",
+            )
 
     def add(self, check: Check) -> None:
         self.checks.append(check)
@@ -301,7 +322,7 @@ class _Progress:
 def self_test(
     rig,
     *,
-    ask: Callable[[Prompt], None] | None | str = "auto",
+    ask: Callable[[Prompt], None] | str | None = "auto",
     progress=True,
     on_check: Callable[[Check], None] | None = None,
     on_step: Callable[[str, int], None] | None = None,
@@ -359,9 +380,14 @@ def self_test(
 
 def _no_hello(url: str, e: Exception) -> Check:
     how = _flash_advice(url)
-    return Check("handshake", "firmware", False, "no_hello",
-                 f"no answer the kit understands: {e}. Check the cable and the port; then "
-                 f"flash the kit's firmware ({how}).")  # fmt: skip
+    return Check(
+        "handshake",
+        "firmware",
+        False,
+        "no_hello",
+        f"no answer the kit understands: {e}. Check the cable and the port; then "
+        f"flash the kit's firmware ({how}).",
+    )
 
 
 def _flash_advice(url: str) -> str:
@@ -439,29 +465,59 @@ class _Tester:
         ver = tuple(int(x) for x in h["fw_version"])
         shown = ".".join(map(str, ver))
         kit = ".".join(map(str, FIRMWARE_VERSION))
-        figs = {"firmware": h["firmware"], "fw_version": list(ver), "kit_version": list(FIRMWARE_VERSION),
-                "protocol": h["protocol"], "n_channels": self.n,
-                "chain": readout.declared_chain(h)}  # fmt: skip
+        figs = {
+            "firmware": h["firmware"],
+            "fw_version": list(ver),
+            "kit_version": list(FIRMWARE_VERSION),
+            "protocol": h["protocol"],
+            "n_channels": self.n,
+            "chain": readout.declared_chain(h),
+        }
         try:
             figs["ping_s"] = self.r.ping()
         except RigError as e:
-            return Check("handshake", "firmware", False, "no_hello",
-                         f"HELLO came, but no PONG ({e}): the link drops frames; check the "
-                         "cable and the baud rate.", figs)  # fmt: skip
+            return Check(
+                "handshake",
+                "firmware",
+                False,
+                "no_hello",
+                f"HELLO came, but no PONG ({e}): the link drops frames; check the "
+                "cable and the baud rate.",
+                figs,
+            )
         how = _flash_advice(self.r.port)
         if h["firmware"] != FIRMWARE_NAME:
-            return Check("handshake", "firmware", False, "old_firmware",
-                         f"the board runs {h['firmware']!r} {shown}, not the kit's "
-                         f"{FIRMWARE_NAME} {kit}: flash it ({how}).", figs)  # fmt: skip
+            return Check(
+                "handshake",
+                "firmware",
+                False,
+                "old_firmware",
+                f"the board runs {h['firmware']!r} {shown}, not the kit's "
+                f"{FIRMWARE_NAME} {kit}: flash it ({how}).",
+                figs,
+            )
         if ver < FIRMWARE_VERSION:
-            return Check("handshake", "firmware", False, "old_firmware",
-                         f"firmware {shown} is older than this kit's {kit}: flash the kit's "
-                         f"firmware ({how}), then run the self-test again.", figs)  # fmt: skip
-        extra = f" (newer than this kit's {kit}: update origami_lab)" if ver > FIRMWARE_VERSION else ""
-        return Check("handshake", "firmware", True, "ok",
-                     f"{FIRMWARE_NAME} {shown}, protocol {h['protocol']}, {self.n} channels, "
-                     f"{figs['chain']} readout; answers in {figs['ping_s'] * 1e3:.0f} ms{extra}.",
-                     figs)  # fmt: skip
+            return Check(
+                "handshake",
+                "firmware",
+                False,
+                "old_firmware",
+                f"firmware {shown} is older than this kit's {kit}: flash the kit's "
+                f"firmware ({how}), then run the self-test again.",
+                figs,
+            )
+        extra = (
+            f" (newer than this kit's {kit}: update origami_lab)" if ver > FIRMWARE_VERSION else ""
+        )
+        return Check(
+            "handshake",
+            "firmware",
+            True,
+            "ok",
+            f"{FIRMWARE_NAME} {shown}, protocol {h['protocol']}, {self.n} channels, "
+            f"{figs['chain']} readout; answers in {figs['ping_s'] * 1e3:.0f} ms{extra}.",
+            figs,
+        )
 
     def rest(self) -> None:
         self.prog.step("resistance", self.n)
@@ -483,23 +539,52 @@ class _Tester:
         r = float(self.ohms(c))
         figs = {"counts": c, "ohm": r, "expected_ohm": [lo, hi]}
         pin = f"A{k}"
+        also = ""
+        if ch.amplifier is not None:  # its rails hide how far beyond the range it is
+            also = (
+                f" On the amplified readout a wrong R4 (not {_ohm(ch.bridge.r4)}) reads "
+                "the same: check it too."
+            )
         if abs(c - c_open) <= 1.5:
-            return Check("resistance", item, False, "open",
-                         f"reads an open circuit ({c:.0f} counts on {pin}): thread {k + 1} is "
-                         "not connected -- check its two leads, the crimps at both ends and "
-                         f"that the bridge's node B goes to {pin}.", figs)  # fmt: skip
+            return Check(
+                "resistance",
+                item,
+                False,
+                "open",
+                f"reads an open circuit ({c:.0f} counts on {pin}): thread {k + 1} is "
+                "not connected -- check its two leads, the crimps at both ends and "
+                f"that the bridge's node B goes to {pin}.{also}",
+                figs,
+            )
         if abs(c - c_short) <= 1.5:
-            return Check("resistance", item, False, "short",
-                         f"reads a short circuit ({c:.0f} counts on {pin}): thread {k + 1} is "
-                         "bypassed -- its two leads touch, or a wire links 5 V to node B.",
-                         figs)  # fmt: skip
+            return Check(
+                "resistance",
+                item,
+                False,
+                "short",
+                f"reads a short circuit ({c:.0f} counts on {pin}): thread {k + 1} is "
+                f"bypassed -- its two leads touch, or a wire links 5 V to node B.{also}",
+                figs,
+            )
         if not math.isfinite(r) or bool(ch.saturated(r)):
-            return Check("resistance", item, False, "saturated",
-                         f"reads {c:.0f} counts, beyond what the {self._chain_name()} readout "
-                         "measures: check the thread, R4 and the amplifier's wiring.", figs)  # fmt: skip
+            return Check(
+                "resistance",
+                item,
+                False,
+                "saturated",
+                f"reads {c:.0f} counts, beyond what the {self._chain_name()} readout "
+                "measures: check the thread, R4 and the amplifier's wiring.",
+                figs,
+            )
         if lo_ok <= r <= hi_ok:
-            return Check("resistance", item, True, "ok",
-                         f"{r:.2f} Ω at rest, within the threads' {lo:g}–{hi:g} Ω.", figs)
+            return Check(
+                "resistance",
+                item,
+                True,
+                "ok",
+                f"{r:.2f} Ω at rest, within the threads' {lo:g}–{hi:g} Ω.",
+                figs,
+            )
         r4 = ch.bridge.r4
         nominal = 0.5 * (lo + hi)
         ratio = r / nominal
@@ -508,23 +593,43 @@ class _Tester:
             e12 = bridge.series_values("E12", 0.1, 1e7)
             nearest = float(e12[np.argmin(np.abs(np.log(e12 / implied)))])
             figs.update(implied_r4_ohm=implied, nearest_e12_ohm=nearest, design_r4_ohm=r4)
-            return Check("resistance", item, False, "wrong_r4",
-                         f"reads {r:.3g} Ω, far from the threads' {lo:g}–{hi:g} Ω, as a "
-                         f"bridge whose R4 is about {_ohm(nearest)} instead of {_ohm(r4)} "
-                         f"would: check R4 of channel {k + 1} (its colour bands) and swap in "
-                         f"a {_ohm(r4)} resistor.", figs)  # fmt: skip
-        return Check("resistance", item, False, "out_of_range",
-                     f"reads {r:.2f} Ω, outside the threads' {lo:g}–{hi:g} Ω: check thread "
-                     f"{k + 1}'s length between its contacts, the contacts themselves, and "
-                     "that it is the kit's thread.", figs)  # fmt: skip
+            return Check(
+                "resistance",
+                item,
+                False,
+                "wrong_r4",
+                f"reads {r:.3g} Ω, far from the threads' {lo:g}–{hi:g} Ω, as a "
+                f"bridge whose R4 is about {_ohm(nearest)} instead of {_ohm(r4)} "
+                f"would: check R4 of channel {k + 1} (its colour bands) and swap in "
+                f"a {_ohm(r4)} resistor.",
+                figs,
+            )
+        return Check(
+            "resistance",
+            item,
+            False,
+            "out_of_range",
+            f"reads {r:.2f} Ω, outside the threads' {lo:g}–{hi:g} Ω: check thread "
+            f"{k + 1}'s length between its contacts, the contacts themselves, and "
+            "that it is the kit's thread.",
+            figs,
+        )
 
     def _chain_name(self) -> str:
         return readout.declared_chain(self.r.hello)
 
     # ------------------------------------------------------------ pulses
 
-    def pulse(self, motor: int, direction: int, duration: float, *, watch: int | None = None,
-              home_counts: float | None = None, after_open: float | None = None) -> dict:
+    def pulse(
+        self,
+        motor: int,
+        direction: int,
+        duration: float,
+        *,
+        watch: int | None = None,
+        home_counts: float | None = None,
+        after_open: float | None = None,
+    ) -> dict:
         """Drive ``motor`` at ±PULSE_DUTY for up to ``duration`` [s] and measure.
 
         Stops at once when a limit input closes (any: an end-stop is reached), when any
@@ -545,9 +650,14 @@ class _Tester:
         t_opened = None
         # the switch of ``watch`` tells its arrival home unless it is closed already or
         # never closes; then its reading does
-        by_counts = (watch is not None and home_counts is not None and self.usable[watch]
-                     and (f0[watch] or not self.at_home[watch]))  # fmt: skip
+        by_counts = (
+            watch is not None
+            and home_counts is not None
+            and self.usable[watch]
+            and (f0[watch] or not self.at_home[watch])
+        )
         usable = np.array(self.usable)
+        open_seen = ~f0
         r.set_motors(duties, hold=duration)  # lapses on its own: the driver stops it
         try:
             while why == "time":
@@ -557,7 +667,10 @@ class _Tester:
                 t_start = float(s["t"][0]) if t_start is None else t_start
                 fl = self.flags(s)
                 dev = np.abs(s["counts"].astype(float) - m0)
-                if (fl & ~f0).any():
+                # an input closing after it was open, in this chunk or before: an end-stop
+                was_open = np.logical_or.accumulate(np.vstack([open_seen, ~fl[:-1]]), axis=0)
+                open_seen = was_open[-1] | ~fl[-1]
+                if (fl & was_open).any():
                     why = "limit"
                 elif (dev[:, usable] > limit[usable]).any():
                     why = "too far"
@@ -578,8 +691,14 @@ class _Tester:
         after = self.samples(WINDOW_S)
         m1 = after["counts"].astype(float).mean(0)
         f1 = self.flags(after)[-1]
-        return {"delta_counts": m1 - m0, "before": m0, "after": m1, "flags_before": f0,
-                "flags_after": f1, "stopped": why}  # fmt: skip
+        return {
+            "delta_counts": m1 - m0,
+            "before": m0,
+            "after": m1,
+            "flags_before": f0,
+            "flags_after": f1,
+            "stopped": why,
+        }
 
     def moved(self, res: dict) -> tuple[list[int], list[int], list[int]]:
         """(channels whose resistance fell, channels whose resistance rose, inputs that opened)."""
@@ -615,58 +734,106 @@ class _Tester:
             self.prog.add(self._motor_verdict(m, pull, release, fell, rose, opened, tendon))
 
     def _motor_verdict(self, m, pull, release, fell, rose, opened, tendon) -> Check:
-        item, d = f"motor {m + 1}", pull["delta_counts"] * self.sign
+        item = f"motor {m + 1}"
         dohm = self._delta_ohm(pull)
-        figs = {"delta_ohm": dohm, "switch_opened": [k + 1 for k in opened],
-                "stopped": pull["stopped"], "duty": PULSE_DUTY}  # fmt: skip
+        figs = {
+            "delta_ohm": dohm,
+            "switch_opened": [k + 1 for k in opened],
+            "stopped": pull["stopped"],
+            "duty": PULSE_DUTY,
+        }
         if tendon is None and not rose:
             if not self.moved_any:
-                return Check("motors", item, False, "no_supply",
-                             "does not turn, and no motor does: the motor supply (VM of the "
-                             "TB6612FNG drivers) is off, too weak or not wired, or the drivers "
-                             "sit in standby (STBY on pin 12): check the supply and STBY.", figs)  # fmt: skip
-            return Check("motors", item, False, "reversed",
-                         f"told to pull, it moved no tendon (switch {m + 1} stayed closed, "
-                         "channels unchanged) while the other motors pull theirs: it is most "
-                         "likely wired backwards, paying its tendon out instead of winding it "
-                         f"in -- swap motor {m + 1}'s two leads at its driver output. If its "
-                         "shaft does not turn at all, check those leads.", figs)  # fmt: skip
+                return Check(
+                    "motors",
+                    item,
+                    False,
+                    "no_supply",
+                    "does not turn, and no motor does: the motor supply (VM of the "
+                    "TB6612FNG drivers) is off, too weak or not wired, or the drivers "
+                    "sit in standby (STBY on pin 12): check the supply and STBY.",
+                    figs,
+                )
+            return Check(
+                "motors",
+                item,
+                False,
+                "reversed",
+                f"told to pull, it moved no tendon (switch {m + 1} stayed closed, "
+                "channels unchanged) while the other motors pull theirs: it is most "
+                "likely wired backwards, paying its tendon out instead of winding it "
+                f"in -- swap motor {m + 1}'s two leads at its driver output. If its "
+                "shaft does not turn at all, check those leads.",
+                figs,
+            )
         if tendon is None:
-            return Check("motors", item, False, "reversed",
-                         f"told to pull, it lengthened tendon {rose[0] + 1}: motor {m + 1} is "
-                         "wired backwards -- swap its two leads at its driver output.", figs)  # fmt: skip
+            return Check(
+                "motors",
+                item,
+                False,
+                "reversed",
+                f"told to pull, it lengthened tendon {rose[0] + 1}: motor {m + 1} is "
+                "wired backwards -- swap its two leads at its driver output.",
+                figs,
+            )
         figs["tendon"] = tendon + 1
         if tendon != m:
-            return Check("motors", item, False, "swapped",
-                         f"pulls tendon {tendon + 1}, not tendon {m + 1}: motors {m + 1} and "
-                         f"{tendon + 1} are swapped -- exchange their plugs (or their driver "
-                         f"outputs) so that motor {m + 1} pulls tendon {m + 1}.", figs)  # fmt: skip
+            return Check(
+                "motors",
+                item,
+                False,
+                "swapped",
+                f"pulls tendon {tendon + 1}, not tendon {m + 1}: motors {m + 1} and "
+                f"{tendon + 1} are swapped -- exchange their plugs (or their driver "
+                f"outputs) so that motor {m + 1} pulls tendon {m + 1}.",
+                figs,
+            )
         others = [k for k in fell + rose if k != tendon]
         if others:
             ks = ", ".join(str(k + 1) for k in others)
-            return Check("motors", item, False, "crosstalk",
-                         f"pulls tendon {m + 1}, and channel {ks} moves with it although "
-                         f"its tendon stays home: threads {m + 1} and {ks} touch (crosstalk) "
-                         "-- separate them, and sleeve the leads where they cross.", figs)  # fmt: skip
+            return Check(
+                "motors",
+                item,
+                False,
+                "crosstalk",
+                f"pulls tendon {m + 1}, and channel {ks} moves with it although "
+                f"its tendon stays home: threads {m + 1} and {ks} touch (crosstalk) "
+                "-- separate them, and sleeve the leads where they cross.",
+                figs,
+            )
         mm = ""
         if self.usable[tendon]:
             mm = f" ({dohm[tendon] * 1e3:+.0f} mΩ)"
         back = ""
         if release is not None:
-            rf, rr, _ = self.moved(release)
-            returned = tendon in rr or (release["flags_after"][tendon] and not release["flags_before"][tendon])
+            _, rr, _ = self.moved(release)
+            returned = tendon in rr or (
+                release["flags_after"][tendon] and not release["flags_before"][tendon]
+            )
             if returned:
                 back = ", and releases it home"
             elif not self.opened.get(tendon, True):
                 back = f"; it could not release it (switch {tendon + 1} held, see switches)"
             else:
                 figs["stopped_release"] = release["stopped"]
-                return Check("motors", item, False, "one_way",
-                             f"pulls tendon {m + 1} but does not release it: the driver "
-                             f"turns it one way only -- check its IN2 wire (pin table in "
-                             "hardware/wiring.md).", figs)  # fmt: skip
-        return Check("motors", item, True, "ok",
-                     f"pulls tendon {m + 1}{mm}{back}; no other channel moves.", figs)
+                return Check(
+                    "motors",
+                    item,
+                    False,
+                    "one_way",
+                    f"pulls tendon {m + 1} but does not release it: the driver "
+                    f"turns it one way only -- check its IN2 wire (pin table in "
+                    "hardware/wiring.md).",
+                    figs,
+                )
+        return Check(
+            "motors",
+            item,
+            True,
+            "ok",
+            f"pulls tendon {m + 1}{mm}{back}; no other channel moves.",
+            figs,
+        )
 
     def _delta_ohm(self, res: dict) -> list[float]:
         return [float(x) for x in self.ohms(res["after"]) - self.ohms(res["before"])]
@@ -682,50 +849,96 @@ class _Tester:
         item = f"switch {k + 1}"
         pin = f"A{3 + k}"
         if not self.at_home[k]:
-            return Check("switches", item, False, "never_closes",
-                         f"input {pin} is open with tendon {k + 1} at home: its home switch "
-                         f"never closes -- check that it is wired from {pin} to GND and that "
-                         "the tendon's stop presses it.")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                False,
+                "never_closes",
+                f"input {pin} is open with tendon {k + 1} at home: its home switch "
+                f"never closes -- check that it is wired from {pin} to GND and that "
+                "the tendon's stop presses it.",
+            )
         if k not in self.mover:
-            return Check("switches", item, None, "skipped",
-                         f"closed at home; not checked further: no motor moves tendon {k + 1} "
-                         "(see motors).")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                None,
+                "skipped",
+                f"closed at home; not checked further: no motor moves tendon {k + 1} (see motors).",
+            )
         if not self.opened[k]:
-            return Check("switches", item, False, "stuck_closed",
-                         f"input {pin} stays closed after tendon {k + 1} left home: the switch "
-                         f"is stuck closed, or {pin} is shorted to GND -- free it or fix the "
-                         "wiring (the firmware then holds the motor at 'home').")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                False,
+                "stuck_closed",
+                f"input {pin} stays closed after tendon {k + 1} left home: the switch "
+                f"is stuck closed, or {pin} is shorted to GND -- free it or fix the "
+                "wiring (the firmware then holds the motor at 'home').",
+            )
         if self.ask is None:
-            return Check("switches", item, True, "ok",
-                         "closed at home, opens when the tendon leaves; the pulled-in end "
-                         "was not checked (nobody to press it: pass ask=).")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                True,
+                "ok",
+                "closed at home, opens when the tendon leaves; the pulled-in end "
+                "was not checked (nobody to press it: pass ask=).",
+            )
         m = self.mover[k]
         home = float(self.rest_mean[k])
         out = self.pulse(m, +1, PULSE_S, watch=k, after_open=OFF_HOME_S)
         if out["flags_after"][k]:
             self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home)
-            return Check("switches", item, False, "stuck_closed",
-                         f"input {pin} did not open when tendon {k + 1} left home this time: "
-                         "the switch sticks.")  # fmt: skip
-        pressed = self._wait_switch(k, True, Prompt(
-            "press", k + 1, f"Press and hold the pulled-in end switch of tendon {k + 1} "
-            f"(the one at full pull, on input {pin})."))  # fmt: skip
-        released = pressed and self._wait_switch(k, False, Prompt(
-            "release", k + 1, f"Let go of the switch of tendon {k + 1}."))  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                False,
+                "stuck_closed",
+                f"input {pin} did not open when tendon {k + 1} left home this time: "
+                "the switch sticks.",
+            )
+        pressed = self._wait_switch(
+            k,
+            True,
+            Prompt(
+                "press",
+                k + 1,
+                f"Press and hold the pulled-in end switch of tendon {k + 1} "
+                f"(the one at full pull, on input {pin}).",
+            ),
+        )
+        released = pressed and self._wait_switch(
+            k, False, Prompt("release", k + 1, f"Let go of the switch of tendon {k + 1}.")
+        )
         self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home)
         if not pressed:
-            return Check("switches", item, False, "far_end_open",
-                         f"closed at home and opens when the tendon leaves, but pressing the "
-                         f"pulled-in end switch did not close {pin} within "
-                         f"{self.press_timeout:g} s: check that switch and its wire (it is "
-                         "in parallel with the home switch).")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                False,
+                "far_end_open",
+                f"closed at home and opens when the tendon leaves, but pressing the "
+                f"pulled-in end switch did not close {pin} within "
+                f"{self.press_timeout:g} s: check that switch and its wire (it is "
+                "in parallel with the home switch).",
+            )
         if not released:
-            return Check("switches", item, False, "stuck_closed",
-                         f"the pulled-in end switch closes {pin} but does not open again when "
-                         "let go: it sticks.")  # fmt: skip
-        return Check("switches", item, True, "ok",
-                     "closed at home, opens when the tendon leaves, closes and opens at the "
-                     "pulled-in end.")  # fmt: skip
+            return Check(
+                "switches",
+                item,
+                False,
+                "stuck_closed",
+                f"the pulled-in end switch closes {pin} but does not open again when "
+                "let go: it sticks.",
+            )
+        return Check(
+            "switches",
+            item,
+            True,
+            "ok",
+            "closed at home, opens when the tendon leaves, closes and opens at the pulled-in end.",
+        )
 
     def _wait_switch(self, k: int, closed: bool, prompt: Prompt) -> bool:
         self.ask(prompt)
@@ -747,26 +960,52 @@ class _Tester:
         for k in range(self.n):
             item = f"channel {k + 1}"
             if not self.usable[k]:
-                self.prog.add(Check("noise", item, None, "skipped",
-                                    "not measured: the channel reads no thread (see resistance)."))  # fmt: skip
+                self.prog.add(
+                    Check(
+                        "noise",
+                        item,
+                        None,
+                        "skipped",
+                        "not measured: the channel reads no thread (see resistance).",
+                    )
+                )
                 continue
             r = float(self.ohms(self.rest_mean[k]))
             per = float(self.chain.resolution_ohm(r))
-            figs = {"noise_counts": float(std[k]), "noise_ohm": float(std[k]) * per,
-                    "budget_counts": budget, "noise_v": float(std[k]) * lsb}  # fmt: skip
+            figs = {
+                "noise_counts": float(std[k]),
+                "noise_ohm": float(std[k]) * per,
+                "budget_counts": budget,
+                "noise_v": float(std[k]) * lsb,
+            }
             mm = float(std[k]) * per / thread.PAPER_OHM_PER_M * 1e3
             if std[k] <= budget:
-                self.prog.add(Check("noise", item, True, "ok",
-                                    f"{std[k]:.2f} counts rms ({std[k] * per * 1e3:.1f} mΩ, "
-                                    f"about {mm:.1f} mm of tendon), within the chain's "
-                                    f"{budget:.2f}.", figs))  # fmt: skip
+                self.prog.add(
+                    Check(
+                        "noise",
+                        item,
+                        True,
+                        "ok",
+                        f"{std[k]:.2f} counts rms ({std[k] * per * 1e3:.1f} mΩ, "
+                        f"about {mm:.1f} mm of tendon), within the chain's "
+                        f"{budget:.2f}.",
+                        figs,
+                    )
+                )
             else:
-                self.prog.add(Check("noise", item, False, "noisy",
-                                    f"{std[k]:.2f} counts rms, above the {budget:.2f} the "
-                                    f"{self._chain_name()} readout should give: check the "
-                                    "bridge's ground and 5 V wires, keep the motor leads away "
-                                    "from the sensing leads, twist each thread's leads.",
-                                    figs))  # fmt: skip
+                self.prog.add(
+                    Check(
+                        "noise",
+                        item,
+                        False,
+                        "noisy",
+                        f"{std[k]:.2f} counts rms, above the {budget:.2f} the "
+                        f"{self._chain_name()} readout should give: check the "
+                        "bridge's ground and 5 V wires, keep the motor leads away "
+                        "from the sensing leads, twist each thread's leads.",
+                        figs,
+                    )
+                )
 
     # ------------------------------------------------------------ the end
 
