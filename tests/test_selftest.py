@@ -270,3 +270,32 @@ def test_cli_selftest(tmp_path, capsys):
     assert len(list(tmp_path.glob("selftest-*.json"))) == 1
     assert cli.main(["selftest", f"{MOCK}&fault=reversed:1"]) == 1
     assert "swap motor 1's two leads" in capsys.readouterr().out
+
+
+def test_the_notebook_widget_turns_a_row_green_or_red_per_check():
+    ok = selftest.SelfTestPanel(MOCK)
+    assert ok.run().ok
+    assert len(ok.rows) == 13 and set(ok.status.values()) == {"PASS"}
+    assert "#c8e6c9" in ok.rows[("motors", "motor 1")].value
+    assert "all 13 checks passed" in ok.summary.value and ok.prompt.value == ""
+    bad = selftest.SelfTestPanel(f"{MOCK}&fault=reversed:1")
+    bad.run()
+    assert bad.status[("motors", "motor 1")] == "FAIL"
+    assert "#ffcdd2" in bad.rows[("motors", "motor 1")].value
+    assert [k for k, v in bad.status.items() if v == "FAIL"] == [("motors", "motor 1")]
+    assert "1 of 13 checks failed" in bad.summary.value
+
+
+def test_the_widget_shows_each_prompt_while_it_waits():
+    shown = []
+    with rig.open_rig(MOCK) as r:
+        panel = selftest.SelfTestPanel(r)
+        student = selftest.simulated_student(r.serial.bench)
+
+        def ask(prompt):
+            shown.append(panel.prompt.value)
+            student(prompt)
+
+        panel.run(ask=ask)
+    assert len(shown) == 6 and "Press and hold the pulled-in end switch of tendon 1" in shown[0]
+    assert panel.prompt.value == ""

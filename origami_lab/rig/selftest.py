@@ -287,6 +287,7 @@ class _Progress:
         self.progress, self.on_check, self.on_step = progress, on_check, on_step
         self.checks: list[Check] = []
         self.hello: dict | None = None
+        self.on_prompt: Callable[[Prompt | None], None] | None = None
         self._bar = None
 
     def step(self, name: str, total: int) -> None:
@@ -326,6 +327,7 @@ def self_test(
     progress=True,
     on_check: Callable[[Check], None] | None = None,
     on_step: Callable[[str, int], None] | None = None,
+    on_prompt: Callable[[Prompt], None] | None = None,
     press_timeout: float = PRESS_TIMEOUT_S,
     **open_kw,
 ) -> SelfTestReport:
@@ -348,6 +350,9 @@ def self_test(
         Called with each :class:`Check` as soon as it is decided.
     on_step : callable, optional
         Called with (step name, number of checks it will give) as each step starts.
+    on_prompt : callable, optional
+        Called with each :class:`Prompt` before ``ask`` (to show it), and with None once
+        the switch did what was asked or the wait timed out.
     press_timeout : float
         [s] of wall time.
     **open_kw
@@ -360,6 +365,7 @@ def self_test(
     t0 = time.monotonic()
     started = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     prog = _Progress(progress, on_check, on_step)
+    prog.on_prompt = on_prompt
     url = rig if isinstance(rig, str) else rig.port
     try:
         prog.step("handshake", 1)
@@ -941,13 +947,20 @@ class _Tester:
         )
 
     def _wait_switch(self, k: int, closed: bool, prompt: Prompt) -> bool:
+        show = self.prog.on_prompt
+        if show is not None:
+            show(prompt)
         self.ask(prompt)
         end = time.monotonic() + self.press_timeout
-        while time.monotonic() < end:
-            s = self.r.read(timeout=0.05)
-            if len(s) and bool(self.flags(s)[-1, k]) == closed:
-                return True
-        return False
+        try:
+            while time.monotonic() < end:
+                s = self.r.read(timeout=0.05)
+                if len(s) and bool(self.flags(s)[-1, k]) == closed:
+                    return True
+            return False
+        finally:
+            if show is not None:
+                show(None)
 
     # ------------------------------------------------------------ noise
 
@@ -1024,3 +1037,99 @@ def _ohm(x: float) -> str:
     if x >= 1e3:
         return f"{x / 1e3:g} kΩ"
     return f"{x:g} Ω"
+
+
+# ------------------------------------------------------------------------ the widget
+
+_COLOURS = {"PASS": "#c8e6c9", "FAIL": "#ffcdd2", "--": "#eeeeee", "...": "#fff9c4"}
+
+
+class SelfTestPanel:
+    """The self-test as a notebook widget: a row per check that turns green or red.
+
+    ::
+
+        test = SelfTestPanel(RIG_URL)
+        display(test)           # or leave it as the cell's last line
+        report = test.run()     # SelfTestReport
+
+    Each step shows a progress bar and its rows (grey while waiting, green PASS, red
+    FAIL with what to fix); a line above them says what to do when a switch must be
+    pressed. ``run`` takes :func:`self_test`'s keywords.
+
+    Attributes
+    ----------
+    rows : dict
+        ``{(step, item): ipywidgets.HTML}``, one per check decided so far.
+    status : dict
+        ``{(step, item): "PASS" | "FAIL" | "--"}``, as the rows show them.
+    report : SelfTestReport or None
+        After :meth:`run`.
+    """
+
+    def __init__(self, rig) -> None:
+        import ipywidgets as w
+
+        self._w = w
+        self.rig = rig
+        self.rows: dict[tuple[str, str], Any] = {}
+        self.status: dict[tuple[str, str], str] = {}
+        self.report: SelfTestReport | None = None
+        self._bars: dict[str, Any] = {}
+        name = rig if isinstance(rig, str) else rig.port
+        self.title = w.HTML(f"<b>Self-test of <code>{name}</code></b>")
+        self.prompt = w.HTML("")
+        self.body = w.VBox([])
+        self.summary = w.HTML("")
+        self.widget = w.VBox([self.title, self.prompt, self.body, self.summary])
+
+    def _ipython_display_(self) -> None:
+        from IPython.display import display
+
+        display(self.widget)
+
+    def _on_step(self, name: str, total: int) -> None:
+        w = self._w
+        bar = w.IntProgress(value=0, min=0, max=max(total, 1), description=name,
+                            layout=w.Layout(width="60%"))  # fmt: skip
+        self._bars[name] = bar
+        self.body.children = (*self.body.children, bar)
+
+    def _on_check(self, c: Check) -> None:
+        html = (
+            f'<div style="background:{_COLOURS[c.status]};padding:2px 6px;margin:1px 0">'
+            f"<b>{c.status}</b> {c.item}: {_escape(c.verdict)}</div>"
+        )
+        row = self._w.HTML(html, layout=self._w.Layout(width="100%"))
+        self.rows[(c.step, c.item)] = row
+        self.status[(c.step, c.item)] = c.status
+        bar = self._bars.get(c.step)
+        if bar is not None:
+            bar.value += 1
+            bar.bar_style = "danger" if c.ok is False or bar.bar_style == "danger" else "success"
+        self.body.children = (*self.body.children, row)
+
+    def _on_prompt(self, p: Prompt | None) -> None:
+        self.prompt.value = "" if p is None else f'<b style="color:#e65100">{_escape(p.text)}</b>'
+
+    def run(self, **kw) -> SelfTestReport:
+        """Run :func:`self_test` on the rig, filling the rows; returns the report."""
+        self.body.children, self.rows, self.status, self._bars = (), {}, {}, {}
+        self.summary.value = "running…"
+        report = self_test(self.rig, progress=False, on_check=self._on_check,
+                           on_step=self._on_step, on_prompt=self._on_prompt, **kw)  # fmt: skip
+        self.report = report
+        n_fail = len(report.failures)
+        self.summary.value = (
+            f"<b>all {len(report.checks)} checks passed</b> in {report.duration_s:.1f} s"
+            if not n_fail
+            else f'<b style="color:#b71c1c">{n_fail} of {len(report.checks)} checks failed'
+            "</b>: fix the red rows, top first, and run the self-test again."
+        )
+        return report
+
+
+def _escape(text: str) -> str:
+    import html
+
+    return html.escape(text)
