@@ -439,3 +439,22 @@ def test_the_panel_drives_the_board_through_the_page(bridge, board, open_page):
         assert panel.streaming
     finally:
         panel.close()
+
+
+@pytest.mark.tool
+@pytest.mark.parametrize("fault", ["", "swapped:1-2"])
+def test_the_self_test_runs_through_the_page(bridge, open_page, fault):
+    """webserial:// is a rig like any other: the same verdicts, a hand on the fake's bench."""
+    from origami_lab.rig import selftest
+
+    board = make_board(url="sim://?seed=1" + (f"&fault={fault}" if fault else ""))
+    try:
+        page = open_page(bridge, board)
+        with connected_rig(bridge, page) as r:
+            ask = selftest.simulated_student(board.ser.bench)
+            report = rig.self_test(r, progress=False, ask=ask)
+        want = {} if not fault else {("motors", f"motor {k}"): "swapped" for k in (1, 2)}
+        assert report.failed() == want, report.table()
+        assert report.url.startswith("webserial://")
+    finally:
+        board.close()

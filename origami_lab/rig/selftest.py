@@ -508,7 +508,7 @@ class _Tester:
                 "firmware",
                 False,
                 "old_firmware",
-                f"firmware {shown} is older than this kit's {kit}: flash the kit's "
+                f"version {shown} is older than this kit's {kit}: flash the kit's "
                 f"firmware ({how}), then run the self-test again.",
                 figs,
             )
