@@ -2,8 +2,9 @@
 
 On ``mock://?speed=max`` (the Python model, as fast as it is read) and on ``sim://`` (the
 compiled firmware on simavr, at 1x and as fast as the machine allows): the healthy rig,
-then each fault of :mod:`origami_lab.rig.faults`, with the wall time of the whole test
-and the checks that failed. ``--tables`` prints every report's summary table.
+then each fault of :mod:`origami_lab.rig.faults`, with the wall time of the whole test,
+the board time it covers, and the checks that failed. ``--tables`` prints every
+report's summary table.
 
 Run: python benchmarks/selftest.py [--mock-only] [--tables]
 """
@@ -25,7 +26,9 @@ def run(base: str, fault: str, tables: bool) -> None:
     report = rig.self_test(url, progress=False)
     wall = time.perf_counter() - t0
     failed = ", ".join(f"{item}: {code}" for (_, item), code in report.failed().items())
-    print(f"{url:<44} {wall:6.2f} s  {failed or 'all ' + str(len(report.checks)) + ' pass'}")
+    board = report.board_time_s or 0.0
+    verdict = failed or f"all {len(report.checks)} pass"
+    print(f"{url:<44} {wall:6.2f} s wall {board:5.1f} s board  {verdict}")
     if tables:
         print(report.table(), end="\n\n")
 

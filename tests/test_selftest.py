@@ -299,3 +299,11 @@ def test_the_widget_shows_each_prompt_while_it_waits():
         panel.run(ask=ask)
     assert len(shown) == 6 and "Press and hold the pulled-in end switch of tendon 1" in shown[0]
     assert panel.prompt.value == ""
+
+
+def test_a_rig_that_goes_away_midway_ends_with_a_failed_link_check():
+    report = rig.self_test("mock://?speed=max&disconnect_after=2", progress=False)
+    last = report.checks[-1]
+    assert (last.item, last.code, last.ok) == ("link", "lost", False)
+    assert "stopped answering during the motors step" in last.verdict
+    assert report.checks[1].code == "ok"  # what was found before stays

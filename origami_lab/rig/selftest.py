@@ -49,7 +49,7 @@ import numpy as np
 
 from origami_lab import bridge, thread
 from origami_lab.rig import readout, wire
-from origami_lab.rig.driver import Rig, RigError, open_rig
+from origami_lab.rig.driver import Rig, RigError, RigProtocolError, RigTimeout, open_rig
 from origami_lab.rig.faults import OPEN_OHM
 from origami_lab.rig.firmware_model import FIRMWARE_NAME, FIRMWARE_VERSION
 
@@ -119,6 +119,7 @@ class Check:
     code : str
         The verdict as a word, for programs and tests: ``ok``, ``open``, ``short``,
         ``wrong_r4``, ``out_of_range``, ``saturated``, ``old_firmware``, ``no_hello``,
+        ``wrong_protocol``, ``lost`` (the rig stopped answering),
         ``reversed``, ``swapped``, ``no_supply``, ``crosstalk``, ``one_way``,
         ``stuck_closed``, ``never_closes``, ``far_end_open``, ``noisy``, ``skipped``.
     verdict : str
@@ -154,6 +155,9 @@ class SelfTestReport:
         Wall time the test took [s].
     started : str
         ISO 8601 time it started (UTC).
+    board_time_s : float or None
+        Board time the streamed steps took [s] (the rig's own clock: on a simulated rig
+        the test's length whatever the machine's load).
     """
 
     url: str
@@ -161,6 +165,7 @@ class SelfTestReport:
     checks: tuple[Check, ...]
     duration_s: float
     started: str
+    board_time_s: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -186,13 +191,17 @@ class SelfTestReport:
         n_fail = len(self.failures)
         lines.append("")
         lines.append(
-            f"{self.url}: all {len(self.checks)} checks passed in {self.duration_s:.1f} s"
+            f"{self.url}: all {len(self.checks)} checks passed in {self._took()}"
             if not n_fail
             else f"{self.url}: {n_fail} of {len(self.checks)} checks failed "
-            f"({self.duration_s:.1f} s); fix them in this order:"
+            f"({self._took()}); fix them in this order:"
         )
         lines += [f"  {i}. {c.item}: {c.verdict}" for i, c in enumerate(self.failures, 1)]
         return "\n".join(lines)
+
+    def _took(self) -> str:
+        board = "" if self.board_time_s is None else f", {self.board_time_s:.1f} s of board time"
+        return f"{self.duration_s:.1f} s{board}"
 
     def __str__(self) -> str:
         return self.table()
@@ -206,6 +215,7 @@ class SelfTestReport:
             "url": self.url,
             "started": self.started,
             "duration_s": self.duration_s,
+            "board_time_s": self.board_time_s,
             "ok": self.ok,
             "hello": hello,
             "checks": [_plain(dataclasses.asdict(c)) for c in self.checks],
@@ -230,7 +240,10 @@ class SelfTestReport:
             if d.get("kind") != "origami_lab.selftest":
                 raise KeyError("kind")
             checks = tuple(Check(**c) for c in d["checks"])
-            return cls(d["url"], d["hello"], checks, float(d["duration_s"]), d["started"])
+            return cls(
+                d["url"], d["hello"], checks, float(d["duration_s"]), d["started"],
+                d.get("board_time_s"),
+            )  # fmt: skip
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise ValueError(f"{p}: not a self-test report ({e})") from None
 
@@ -288,10 +301,13 @@ class _Progress:
         self.checks: list[Check] = []
         self.hello: dict | None = None
         self.on_prompt: Callable[[Prompt | None], None] | None = None
+        self.current = STEPS[0]
+        self.board_time: float | None = None
         self._bar = None
 
     def step(self, name: str, total: int) -> None:
         self.close()
+        self.current = name
         if self.on_step is not None:
             self.on_step(name, total)
         if self.progress:
@@ -327,7 +343,7 @@ def self_test(
     progress=True,
     on_check: Callable[[Check], None] | None = None,
     on_step: Callable[[str, int], None] | None = None,
-    on_prompt: Callable[[Prompt], None] | None = None,
+    on_prompt: Callable[[Prompt | None], None] | None = None,
     press_timeout: float = PRESS_TIMEOUT_S,
     **open_kw,
 ) -> SelfTestReport:
@@ -358,6 +374,9 @@ def self_test(
     **open_kw
         Passed to :func:`open_rig` when ``rig`` is a URL.
 
+    A :class:`Rig` passed in is left open, with its motors stopped and its stream off.
+    A rig that stops answering midway ends the test with a failed ``link`` check.
+
     Returns
     -------
     SelfTestReport
@@ -381,7 +400,8 @@ def self_test(
             _run(rig, prog, ask, press_timeout)
     finally:
         prog.close()
-    return SelfTestReport(url, prog.hello, tuple(prog.checks), time.monotonic() - t0, started)
+    wall = time.monotonic() - t0
+    return SelfTestReport(url, prog.hello, tuple(prog.checks), wall, started, prog.board_time)
 
 
 def _no_hello(url: str, e: Exception) -> Check:
@@ -390,7 +410,7 @@ def _no_hello(url: str, e: Exception) -> Check:
         "handshake",
         "firmware",
         False,
-        "no_hello",
+        "wrong_protocol" if isinstance(e, RigProtocolError) else "no_hello",
         f"no answer the kit understands: {e}. Check the cable and the port; then "
         f"flash the kit's firmware ({how}).",
     )
@@ -418,6 +438,11 @@ def _run(r: Rig, prog: _Progress, ask, press_timeout: float) -> None:
         t.motors()
         t.switches()
         t.noise()
+    except RigError as e:  # the board went away or fell silent: say so, keep what was found
+        prog.add(Check(prog.current, "link", False, "lost",
+                       f"the rig stopped answering during the {prog.current} step ({e}): "
+                       "check the USB cable and the supplies (a motor supply that sags can "
+                       "reset the board), then run the self-test again."))  # fmt: skip
     finally:
         t.stop_everything()
 
@@ -437,11 +462,16 @@ class _Tester:
         self.mover: dict[int, int] = {}  # tendon → the motor that pulls it
         self.opened: dict[int, bool] = {}  # tendon → its switch opened when it left home
         self.moved_any = False
+        self.t_first: float | None = None  # board time of the first sample [s]
 
     # ------------------------------------------------------------ reading
 
     def samples(self, duration: float) -> np.ndarray:
-        return self.r.read_for(duration)
+        s = self.r.read_for(duration)
+        if self.t_first is None:
+            self.t_first = float(s["t"][0])
+        self.prog.board_time = float(s["t"][-1]) - self.t_first
+        return s
 
     def flags(self, s) -> np.ndarray:
         """(N, n) bool: limit input closed, per sample."""
@@ -664,11 +694,14 @@ class _Tester:
         )
         usable = np.array(self.usable)
         open_seen = ~f0
+        wall_end = time.monotonic() + 2 * duration + 2.0
         r.set_motors(duties, hold=duration)  # lapses on its own: the driver stops it
         try:
             while why == "time":
                 s = r.read(timeout=0.05)
                 if not len(s):
+                    if time.monotonic() > wall_end:
+                        raise RigTimeout(f"{r.port}: no samples during a motor pulse")
                     continue
                 t_start = float(s["t"][0]) if t_start is None else t_start
                 fl = self.flags(s)
@@ -746,6 +779,7 @@ class _Tester:
             "delta_ohm": dohm,
             "switch_opened": [k + 1 for k in opened],
             "stopped": pull["stopped"],
+            "release_stopped": None if release is None else release["stopped"],
             "duty": PULSE_DUTY,
         }
         if tendon is None and not rose:
@@ -768,7 +802,7 @@ class _Tester:
                 f"told to pull, it moved no tendon (switch {m + 1} stayed closed, "
                 "channels unchanged) while the other motors pull theirs: it is most "
                 "likely wired backwards, paying its tendon out instead of winding it "
-                f"in -- swap motor {m + 1}'s two leads at its driver output. If its "
+                f"in -- swap motor {m + 1}'s two leads at {_driver_out(m, self.n)}. If its "
                 "shaft does not turn at all, check those leads.",
                 figs,
             )
@@ -779,7 +813,7 @@ class _Tester:
                 False,
                 "reversed",
                 f"told to pull, it lengthened tendon {rose[0] + 1}: motor {m + 1} is "
-                "wired backwards -- swap its two leads at its driver output.",
+                f"wired backwards -- swap its two leads at {_driver_out(m, self.n)}.",
                 figs,
             )
         figs["tendon"] = tendon + 1
@@ -821,7 +855,6 @@ class _Tester:
             elif not self.opened.get(tendon, True):
                 back = f"; it could not release it (switch {tendon + 1} held, see switches)"
             else:
-                figs["stopped_release"] = release["stopped"]
                 return Check(
                     "motors",
                     item,
@@ -1029,6 +1062,13 @@ class _Tester:
                 act()
             except RigError:
                 pass
+
+
+def _driver_out(m: int, n: int) -> str:
+    """Where motor ``m`` (from 0) plugs in on the Uno rig (hardware/wiring.md)."""
+    if n == 3:
+        return ("U1's AO1/AO2", "U1's BO1/BO2", "U2's AO1/AO2")[m]
+    return "its driver output"
 
 
 def _ohm(x: float) -> str:
