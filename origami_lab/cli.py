@@ -146,11 +146,17 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
     simulated = url.startswith(("mock:", "sim:"))
     ask = "auto" if simulated or args.no_press else selftest.terminal_student()
 
-    def show(c: selftest.Check) -> None:
-        print(f"  {c.status:<4} {c.item}: {c.verdict}", file=sys.stderr, flush=True)
+    from tqdm.auto import tqdm
 
-    report = selftest.self_test(url, ask=ask, progress=sys.stderr, on_check=show,
-                                baudrate=args.baud)  # fmt: skip
+    def show(c: selftest.Check) -> None:  # above the step's progress bar
+        tqdm.write(f"  {c.status:<4} {c.item}: {c.verdict}", file=sys.stderr)
+
+    try:
+        report = selftest.self_test(url, ask=ask, progress=sys.stderr, on_check=show,
+                                    baudrate=args.baud)  # fmt: skip
+    except KeyboardInterrupt:
+        print("origami-lab selftest: interrupted; every motor was stopped", file=sys.stderr)
+        return 130
     print(report.table())
     if args.save is not None:
         print(f"saved {report.save(args.save)}")

@@ -467,7 +467,8 @@ class _Tester:
     # ------------------------------------------------------------ reading
 
     def samples(self, duration: float) -> np.ndarray:
-        s = self.r.read_for(duration)
+        # generous: a simulated chip on a loaded machine runs slower than its board clock
+        s = self.r.read_for(duration, timeout=10 * duration + 5.0)
         if self.t_first is None:
             self.t_first = float(s["t"][0])
         self.prog.board_time = float(s["t"][-1]) - self.t_first
@@ -694,7 +695,7 @@ class _Tester:
         )
         usable = np.array(self.usable)
         open_seen = ~f0
-        wall_end = time.monotonic() + 2 * duration + 2.0
+        wall_end = time.monotonic() + 10 * duration + 5.0
         r.set_motors(duties, hold=duration)  # lapses on its own: the driver stops it
         try:
             while why == "time":
@@ -823,8 +824,9 @@ class _Tester:
                 item,
                 False,
                 "swapped",
-                f"pulls tendon {tendon + 1}, not tendon {m + 1}: motors {m + 1} and "
-                f"{tendon + 1} are swapped -- exchange their plugs (or their driver "
+                f"pulls tendon {tendon + 1}, not tendon {m + 1}: motors "
+                f"{min(m, tendon) + 1} and {max(m, tendon) + 1} are swapped -- exchange "
+                "their plugs (or their driver "
                 f"outputs) so that motor {m + 1} pulls tendon {m + 1}.",
                 figs,
             )
@@ -837,7 +839,7 @@ class _Tester:
                 False,
                 "crosstalk",
                 f"pulls tendon {m + 1}, and channel {ks} moves with it although "
-                f"its tendon stays home: threads {m + 1} and {ks} touch (crosstalk) "
+                f"its tendon stays home: threads {_and(sorted([m, *others]))} touch (crosstalk) "
                 "-- separate them, and sleeve the leads where they cross.",
                 figs,
             )
@@ -1062,6 +1064,12 @@ class _Tester:
                 act()
             except RigError:
                 pass
+
+
+def _and(ks) -> str:
+    """``[0, 1, 2]`` → ``"1, 2 and 3"`` (numbered from 1)."""
+    names = [str(k + 1) for k in ks]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
 def _driver_out(m: int, n: int) -> str:
