@@ -131,6 +131,8 @@ def test_every_tendon_is_home_after_a_healthy_test():
         rest = r.truth().lengths.copy()
         assert rig.self_test(r, progress=False).ok
         assert np.allclose(r.truth().lengths, rest, atol=0.5e-3)  # within the switch margin
+        r.start_stream(100)  # the test left the stream off and every motor stopped
+        assert not r.read_for(0.2)["motors"].any()
 
 
 def test_an_interrupted_test_leaves_every_motor_stopped():
@@ -233,6 +235,11 @@ def test_fault_syntax(text, parsed):
 def test_a_fault_not_understood_is_refused_by_name(bad):
     with pytest.raises(serial.SerialException, match=f"fault must be .*got {bad}"):
         serial.serial_for_url(f"mock://?fault={bad}")
+
+
+def test_sim_urls_refuse_a_hello_the_compiled_firmware_cannot_send():
+    with pytest.raises(serial.SerialException, match="old-firmware is mock:// only"):
+        serial.serial_for_url("sim://?fault=old-firmware")
 
 
 def test_a_fault_on_a_channel_the_rig_lacks_is_refused():
