@@ -70,10 +70,12 @@ STEPS = ("handshake", "resistance", "motors", "switches", "noise")
 
 RATE_HZ = 200
 """Stream rate of the test [Hz]: 50 samples in a 0.25 s window."""
-REST_S = 1.0
+REST_S = 0.5
 """Samples at rest for the resistance and the noise steps [s] (board time)."""
 WINDOW_S = 0.25
 """Averaging window before and after a pulse [s]."""
+QUICK_S = 0.05
+"""The windows of the switch step's pulls [s]: the flags, not the means, matter there."""
 SETTLE_S = 0.1
 """Wait after a pulse before averaging [s]: the gear motor coasts for ~3 time constants."""
 PULSE_DUTY = 0.3
@@ -666,17 +668,21 @@ class _Tester:
         watch: int | None = None,
         home_counts: float | None = None,
         after_open: float | None = None,
+        before: np.ndarray | None = None,
+        window: float = WINDOW_S,
+        settle: bool = True,
     ) -> dict:
         """Drive ``motor`` at ±PULSE_DUTY for up to ``duration`` [s] and measure.
 
         Stops at once when a limit input closes (any: an end-stop is reached), when any
         channel moves more than :data:`MAX_PULSE_OHM`, when channel ``watch`` is back
         within its threshold of ``home_counts``, or ``after_open`` [s] after input
-        ``watch`` opened. Returns means before/after, the flags before/after, and why it
-        stopped.
+        ``watch`` opened. Returns means before/after (over ``window`` [s], after
+        :data:`SETTLE_S` with ``settle``; ``before`` given: those samples), the flags
+        before/after, and why it stopped.
         """
         r = self.r
-        before = self.samples(WINDOW_S)
+        before = self.samples(window) if before is None else before
         m0 = before["counts"].astype(float).mean(0)
         f0 = self.flags(before)[-1]
         limit = self.max_counts()
@@ -727,8 +733,9 @@ class _Tester:
                     break  # the hold has lapsed: the driver stopped the motor
         finally:
             r.stop()  # at once, and whatever happened (KeyboardInterrupt too)
-        self.samples(SETTLE_S)
-        after = self.samples(WINDOW_S)
+        if settle:
+            self.samples(SETTLE_S)
+        after = self.samples(window)
         m1 = after["counts"].astype(float).mean(0)
         f1 = self.flags(after)[-1]
         return {
@@ -738,6 +745,7 @@ class _Tester:
             "flags_before": f0,
             "flags_after": f1,
             "stopped": why,
+            "after_samples": after,
         }
 
     def moved(self, res: dict) -> tuple[list[int], list[int], list[int]]:
@@ -765,7 +773,8 @@ class _Tester:
                 self.moved_any = True
                 w = tendon if tendon is not None else None
                 home = None if w is None else float(pull["before"][w])
-                release = self.pulse(m, -1, RELEASE_S, watch=w, home_counts=home)
+                release = self.pulse(m, -1, RELEASE_S, watch=w, home_counts=home,
+                                     before=pull["after_samples"])  # fmt: skip
             results.append((m, pull, release, fell, rose, opened, tendon))
             if tendon is not None and tendon not in self.mover:
                 self.mover[tendon] = m
@@ -928,9 +937,10 @@ class _Tester:
             )
         m = self.mover[k]
         home = float(self.rest_mean[k])
-        out = self.pulse(m, +1, PULSE_S, watch=k, after_open=OFF_HOME_S)
+        quick = {"window": QUICK_S, "settle": False}  # only the switch matters here
+        out = self.pulse(m, +1, PULSE_S, watch=k, after_open=OFF_HOME_S, **quick)
         if out["flags_after"][k]:
-            self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home)
+            self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home, **quick)
             return Check(
                 "switches",
                 item,
@@ -952,7 +962,7 @@ class _Tester:
         released = pressed and self._wait_switch(
             k, False, Prompt("release", k + 1, f"Let go of the switch of tendon {k + 1}.")
         )
-        self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home)
+        self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home, **quick)
         if not pressed:
             return Check(
                 "switches",
