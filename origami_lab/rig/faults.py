@@ -127,14 +127,12 @@ EXPECTED = "must be a comma-separated list of " + ", ".join(FAULT_KINDS.values()
 """What ``fault=`` must be (the URL parser's message)."""
 
 
-def check_channels(faults: tuple[Fault, ...], n_channels: int, url: str) -> None:
+def check_channels(faults: tuple[Fault, ...], n_channels: int) -> None:
     """Refuse a fault on a channel the rig does not have (``ValueError`` naming it)."""
     for f in faults:
         for c in f.channels:
             if c >= n_channels:
-                raise ValueError(
-                    f"{url}: fault {f} names channel {c + 1}, the rig has 1 to {n_channels}"
-                )
+                raise ValueError(f"fault {f} names channel {c + 1}, the rig has 1 to {n_channels}")
 
 
 class Coupling:
@@ -157,7 +155,7 @@ class Coupling:
         self.faults = tuple(faults)
         self.n_tendons = plant.n_tendons
         n = self.n_tendons
-        check_channels(self.faults, n, "fault")
+        check_channels(self.faults, n)
         self._open = [f.channels[0] for f in self.faults if f.kind == "open"]
         self._shorts = [f.channels for f in self.faults if f.kind == "short"]
         chain = plant.params.sensor.chain
