@@ -939,16 +939,28 @@ class _Tester:
         home = float(self.rest_mean[k])
         quick = {"window": QUICK_S, "settle": False}  # only the switch matters here
         out = self.pulse(m, +1, PULSE_S, watch=k, after_open=OFF_HOME_S, **quick)
-        if out["flags_after"][k]:
-            self.pulse(m, -1, RELEASE_S, watch=k, home_counts=home, **quick)
-            return Check(
-                "switches",
-                item,
-                False,
-                "stuck_closed",
-                f"input {pin} did not open when tendon {k + 1} left home this time: "
-                "the switch sticks.",
-            )
+        if out["flags_after"][k]:  # once more, measured as in the motor step: did it move?
+            out = self.pulse(m, +1, PULSE_S, watch=k, after_open=OFF_HOME_S)
+            fell = k in self.moved(out)[0] or not self.usable[k]
+            if out["flags_after"][k]:
+                self.pulse(m, -1, 2 * RELEASE_S, watch=k, home_counts=home, **quick)
+                if not fell:
+                    return Check(
+                        "switches",
+                        item,
+                        None,
+                        "skipped",
+                        f"closed at home and opened in the motor step, but tendon {k + 1} "
+                        "did not move this time (a command lost?): run the self-test again.",
+                    )
+                return Check(
+                    "switches",
+                    item,
+                    False,
+                    "stuck_closed",
+                    f"input {pin} did not open when tendon {k + 1} left home this time: "
+                    "the switch sticks.",
+                )
         pressed = self._wait_switch(
             k,
             True,
