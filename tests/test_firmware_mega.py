@@ -192,10 +192,16 @@ def test_the_mega_has_no_simulated_bootloader():
 
 
 def test_the_mega_plant_takes_a_payload_and_an_obstacle(built):
-    """``load=`` and ``obstacle=`` reach the coupled plant: six tendons share the weight."""
+    """``load=`` and ``obstacle=`` reach the coupled plant, the Mega's two-module stack.
+
+    Straight at rest, the tip's height is the upper tendons' mean length (they span both
+    modules) and does not move with a lower tendon, so by virtual work the upper three
+    carry the weight in equal shares and the lower three nothing."""
     with open_mega("speed=max&load=0.1&obstacle=x:0.02") as r:
         plant = r.serial.plant
-        np.testing.assert_allclose(plant.tensions(), 0.1 * 9.81 / N, rtol=1e-4)
+        assert plant.n_tendons == N and plant.stack.n_modules == 2
+        shares = np.r_[np.zeros(3), np.full(3, 0.1 * 9.81 / 3)]
+        np.testing.assert_allclose(plant.tensions(), shares, rtol=1e-4, atol=1e-6)
         assert plant.obstacle is not None and plant.obstacle.offset == 0.02
         r.serial.set_payload(0.0)
         r.serial.set_obstacle(None)

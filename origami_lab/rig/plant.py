@@ -800,7 +800,10 @@ class _World:
         # Far from the plane, skip the check: the tip moves at most `gain` times as far
         # as the tendons (3 L/d bounds the PCC tip's Jacobian, with room to spare).
         c, g = self._cache, plant.params.body.geometry
-        gain = 3.0 * g.rest_length / g.d
+        if isinstance(g, StackGeometry):  # the whole stack's height over its least radius
+            gain = 3.0 * g.rest_height / min(g.tendon_radii)
+        else:
+            gain = 3.0 * g.rest_length / g.d
         c["travel"] = c.get("travel", 0.0) + max(
             abs(a - b) for a, b in zip(after, before_l, strict=True)
         )
@@ -914,6 +917,11 @@ class StackPlant(Plant):
         cfgs = kinematics.stack_tendons_to_configs(lengths, self.stack)
         tip, rot = stack_uneven_tip(cfgs, body.module_link_weights, self.stack.plate_thickness)
         return cfgs, tip, rot
+
+    def _tip_now(self, lengths=None) -> np.ndarray:
+        """The top plate [m] for ``lengths`` (..., n) (default: now): where a payload
+        hangs and what an obstacle stops."""
+        return self.tip_of(np.asarray(self._l if lengths is None else lengths, dtype=float))[1]
 
     def module_tops(self, lengths) -> np.ndarray:
         """Where each module's top plate is [m], shape (..., n_modules, 3), for lengths

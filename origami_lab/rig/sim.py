@@ -49,6 +49,12 @@ URL options (all optional):
 ``chain=paper | amplified``
     The readout circuit: the plant's, and the one the firmware is built to declare in
     HELLO (``make CHAIN=AMPLIFIED``).
+``fault=KIND:ARGS,…``
+    Wiring faults at the pins, between the plant and the chip
+    (:mod:`origami_lab.rig.faults`: ``open:2``, ``short:1-2``, ``r4:1:470``,
+    ``reversed:1``, ``swapped:1-2``, ``stuck:2``, ``dead-supply``): the firmware reads
+    and drives what it would on faulty hardware. A student's hand on the switches is
+    ``ser.bench`` (:class:`~origami_lab.rig.faults.Bench`).
 ``firmware=PATH``
     Run this ELF instead of building the repository's firmware. The source that is built
     otherwise is ``$ORIGAMI_LAB_FIRMWARE_DIR`` (default ``hardware/firmware`` of the
@@ -569,6 +575,7 @@ OPTIONS = {
     "firmware": urls.Option(None, str, "a path to an ELF"),
     "load": urls.LOAD,
     "obstacle": urls.OBSTACLE,
+    "fault": urls.FAULT,
 }
 """The options ``sim://`` takes (:mod:`origami_lab.rig.urls`)."""
 
@@ -589,23 +596,31 @@ def _parse(url: str) -> dict:
         raise SerialException(
             f"{url}: app=erased needs bootloader=1 (a chip with nothing in flash runs nothing)"
         )
+    if any(f.kind == "old-firmware" for f in opts["fault"]):
+        raise SerialException(
+            f"{url}: fault=old-firmware is mock:// only; run an older build with firmware=PATH"
+        )
+    if opts["fault"] and not opts["plant"]:
+        raise SerialException(f"{url}: fault= needs the plant (plant=1)")
     return opts
 
 
 def board_plant(n_channels: int, options: dict):
     """The plant ``sim://`` couples to a board of ``n_channels`` channels.
 
-    One module with one tendon per channel, evenly spaced
-    (:func:`origami_lab.rig.protocol_mock.plant_params`): the paper's 3-tendon module on
-    the Uno, a 6-tendon module on the Mega until a stacked plant (two 3-tendon modules,
-    tendons 1..3 lower, 4..6 upper) takes its place here. Any plant with
+    The Uno's 3 channels: the paper's module. The Mega's 6: the stack of two 3-tendon
+    modules it is built for (:class:`~origami_lab.rig.plant.StackPlant`, tendons 1..3
+    the lower module's, 4..6 the upper's, routed as
+    :class:`~origami_lab.geometry.StackGeometry` says). Any plant with
     ``n_tendons == n_channels`` fits :class:`PlantLink`.
     """
-    from origami_lab.rig.plant import Plant
+    from origami_lab.rig.plant import Plant, StackPlant
     from origami_lab.rig.protocol_mock import apply_world, plant_params
 
-    params = plant_params(n_channels, chain=options["chain"], noise=options["noise"])
-    plant = Plant(params, seed=options["seed"])
+    modules = n_channels // 3 if n_channels % 3 == 0 else 1
+    params = plant_params(n_channels // modules, chain=options["chain"],
+                          noise=options["noise"], modules=modules)  # fmt: skip
+    plant = (StackPlant if modules > 1 else Plant)(params, seed=options["seed"])
     apply_world(plant, options)
     return plant
 
@@ -639,13 +654,20 @@ class Serial(serialposix.Serial):
                                bootloader=bootloader, board=o["board"])  # fmt: skip
         self.plant = None
         self.truth_source = None
+        self.bench = None
         try:
             if o["plant"]:
+                from origami_lab.rig.faults import Bench, Coupling
                 from origami_lab.rig.truth import TruthSource
 
                 self.plant = board_plant(self.harness.n_channels, o)
-                self.link = PlantLink(self.harness, self.plant, o["step_us"])
+                try:
+                    coupling = Coupling(self.plant, o["fault"])
+                except ValueError as e:
+                    raise SerialException(f"{self._port}: {e}") from None
+                self.link = PlantLink(self.harness, coupling, o["step_us"])
                 self.truth_source = TruthSource(self.plant, lock=self.link.lock)
+                self.bench = Bench(coupling, self.link.lock)
             url, self.portstr = self._port, self.harness.pty
             self._dtr_line = self._dtr_state  # opening is no edge: the chip boots below
             try:

@@ -21,6 +21,10 @@ Every option means the same wherever it is accepted:
     (:meth:`origami_lab.geometry.StackGeometry.uniform`): N·tendons channels, module by
     module, at most :data:`~origami_lab.rig.wire.MAX_CHANNELS`; default 1. A stack reads
     on the paper's chain only (the amplified design is made for one module's threads).
+``fault=KIND:ARGS,…``
+    Wiring faults between the plant and the board (:mod:`origami_lab.rig.faults`):
+    ``open:2``, ``short:1-2``, ``r4:1:470``, ``reversed:1``, ``swapped:1-2``,
+    ``stuck:2`` (``stuck:2:open``), ``dead-supply``; ``old-firmware`` on ``mock://``.
 
 Each backend adds its own (see its module docstring) and lists which it takes.
 """
@@ -34,7 +38,7 @@ from typing import Any, NamedTuple
 
 from serial.serialutil import SerialException
 
-from origami_lab.rig import wire
+from origami_lab.rig import faults, wire
 
 
 class Option(NamedTuple):
@@ -99,6 +103,7 @@ OBSTACLE = Option(None, str, "is AXIS:OFFSET, e.g. x:0.02 (AXIS: x, y, z, -x, -y
 """``load=KG`` and ``obstacle=AXIS:OFFSET``: a payload on the tip and a plane the tip
 cannot pass (:meth:`origami_lab.rig.plant.Plant.set_payload`,
 :class:`origami_lab.rig.plant.Obstacle`), for the simulated rigs that have a plant."""
+FAULT = Option((), faults.parse_faults, faults.EXPECTED)
 COMMON = {"seed": SEED, "speed": SPEED, "noise": NOISE, "chain": CHAIN, "tendons": TENDONS}
 """The options that mean the same on every simulated rig (module docstring)."""
 
