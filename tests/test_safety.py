@@ -6,6 +6,7 @@ the pins are read back from the harness and timed by the board's clock.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,19 @@ def _event(h, match, after=-1.0) -> bool:
     return True
 
 
+def _samples_after(r, t_board: float, span: float):
+    """Samples stamped after board time ``t_board`` [s], until they cover ``span`` [s]
+    (the buffer may still hold older ones: a chip at speed=max runs ahead of the host)."""
+    parts, deadline = [], time.monotonic() + WAIT
+    while not parts or parts[-1]["t"][-1] - parts[0]["t"][0] < span:
+        chunk = r.read(timeout=0.05)
+        chunk = chunk[chunk["t"] > t_board]
+        if len(chunk):
+            parts.append(chunk)
+        assert time.monotonic() < deadline, f"no {span} s of samples after t = {t_board} s"
+    return np.concatenate(parts)
+
+
 @pytest.mark.parametrize("speed", ["1", "max"])
 def test_a_loop_that_raises_stops_the_motors_within_500_ms_on_the_firmware(built, speed):
     with rig.open_rig(f"sim://?plant=0&speed={speed}", timeout=WAIT) as r:
@@ -51,13 +65,11 @@ def test_a_loop_that_raises_stops_the_motors_within_500_ms_on_the_firmware(built
         t_pwm = h.first_event(lambda e: e.motor == 1 and e.duty > 0).t
         assert h.wait_for(lambda: _event(h, lambda e: e.motor == 1 and e.duty == 0, t_pwm), WAIT)
         t_off = h.first_event(lambda e: e.motor == 1 and e.duty == 0, after=t_pwm).t
-        r.read_for(0.3, timeout=WAIT)
-        s = r.read_for(0.1, timeout=WAIT)  # stamped well after the stop
+        s = _samples_after(r, t_off + 0.01, 0.1)  # stamped after the stop, 0.1 s of them
         stats = r.stats
     # The driver's own stop lands at 0.4-0.5 s; on a loaded host its STOP_ALL may come
     # late, and then the board's watchdog (500 ms plus its loop's latency) is the stop.
     assert t_off - t_on <= wire.WATCHDOG_MS * 1e-3 + 0.002, t_off - t_on
     assert h.stby == 1  # stopped by the host's STOP_ALL, not by the board's watchdog
-    assert s["t"][0] > t_off
     assert not np.any(s["flags"] & wire.FLAG_WATCHDOG) and not s["motors"].any()
     assert stats["lapsed_commands"] == 1
