@@ -101,6 +101,20 @@ def test_stream_rate_in_real_time():
     assert 1.2 < wall < 2 * 1.5 + 2
 
 
+def test_a_streaming_reader_decodes_several_frames_per_look():
+    """While a stream runs the reader gathers frames (GATHER_S) rather than waking for
+    each frame's first byte and then its rest: fewer looks than frames."""
+    with rig.open_rig("mock://?seed=2") as r:
+        feeds = []
+        feed = r._decoder.feed
+        r._decoder.feed = lambda data: feeds.append(len(data)) or feed(data)
+        r.start_stream(100)
+        s = r.read_for(1.0)
+        assert r.ping() < 1.0  # a ping does not wait for the gathering
+    assert len(s) >= 90
+    assert len(feeds) < 0.75 * len(s), (len(feeds), len(s))
+
+
 @pytest.mark.parametrize(("baud", "limit"), [(115200, 400), (1_000_000, 1500)])
 def test_the_advertised_limit_is_a_rate_the_line_carries(baud, limit):
     with rig.open_rig(MAX.format(seed=1), baudrate=baud) as r:

@@ -51,6 +51,39 @@ def test_step_size_does_not_matter(u1, u2, u3, n):
     np.testing.assert_allclose(a.speed, b.speed, atol=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.lists(st.floats(-1, 1), min_size=3, max_size=3),
+    st.floats(0.0, 2.0),
+)
+def test_time_to_limits_bounds_when_a_new_switch_closes(start, duty, t_start):
+    """Over the time it returns, no tendon closes a switch it was not on (checked finely)."""
+    p = _plant(thread=ThreadParams(hysteresis=0.0))
+    p.step(t_start, start)  # somewhere in the travel, the motors at some speed
+    before = p.limit_list()
+    t = p.time_to_limits(duty=duty)
+    span = min(t, 5.0)
+    for _ in range(200):
+        p.step(span / 200, duty)
+        now = p.limit_list()
+        assert all(a == b or b == 0 for a, b in zip(before, now, strict=True)), (before, now)
+    if t == np.inf:  # nothing can reach a switch: not even long after
+        p.step(10.0, duty)
+        assert all(a == b or b == 0 for a, b in zip(before, p.limit_list(), strict=True))
+
+
+def test_a_coasting_tendon_is_not_looked_after():
+    """A motor in its deadband whose speed has nearly died out can never reach a switch:
+    the firmware model may take long steps (one per sample or read, not one per 2 ms)."""
+    p = _plant(thread=ThreadParams(hysteresis=0.0))
+    p.step(0.5, [1.0, 0.0, 0.0])  # tendon 1 pulled in from home, the others home
+    p.step(1.0, [0.0, 0.0, 0.0])  # coasting for 33 time constants: ω ~ 1e-14 of its top
+    assert p.speed[0] != 0
+    assert p.time_to_limits(duty=[0.0, 0.0, 0.0]) == np.inf
+    assert p.time_to_limits(duty=[0.3, 0.0, 0.0]) < 1.0  # driven again: looked after
+
+
 def test_deadband_and_speed_limit():
     m = MotorParams()
     assert np.all(m.target_speed(np.array([0.05, -0.05, 0.0])) == 0)

@@ -61,6 +61,13 @@ LOOK_S = 0.1
 """A reader that looks at least every 50 ms (the port's read timeout) stops a command
 once less than this is left of its hold [s], so the stop lands within the hold."""
 
+GATHER_S = 0.03
+"""While a stream runs, the reader waits this long [s] after each chunk it took before it
+looks again, so that one look decodes every frame that arrived meanwhile (at 50 Hz, one
+or two) instead of waking for each frame, and twice per frame (its first byte, then the
+rest). Samples reach :meth:`Rig.read` at most this much later; a :meth:`Rig.ping` wakes
+the reader at once. The reader still looks more often than :data:`LOOK_S`."""
+
 _PACED_STEP_S = 0.05
 """Board time one read of a paced port runs the simulation [s] when its read timeout is
 unset (``protocol_mock``'s ``_MAX_IDLE_STEP``); with a timeout, it runs that long."""
@@ -219,6 +226,7 @@ class Rig:
         self._recorder = None
         self._rec_lock = threading.Lock()
         self._closing = False
+        self._wake = threading.Event()  # cuts the reader's gathering wait short
         self._gone: BaseException | None = None
         self.hello = self._handshake(timeout)
         self.n_channels = int(self.hello["n_channels"])
@@ -386,6 +394,7 @@ class Rig:
         token = int(time.monotonic_ns() & 0xFFFFFFFF)
         t0 = time.monotonic()
         self._send("PING", token=token)
+        self._wake.set()  # the reader looks now, not after its gathering wait
         deadline = t0 + timeout
         while True:
             with self._cond:
@@ -405,8 +414,14 @@ class Rig:
 
     def _reader(self) -> None:
         """The background thread of an ordinary port."""
+        stats = self._decoder.stats
+        seen = stats["bytes"]
         while not self._closing and self._read_once():
-            pass
+            if self._stream_rate is not None and stats["bytes"] != seen:
+                # bytes came in just now: let the next frames gather (see GATHER_S)
+                self._wake.wait(GATHER_S)
+                self._wake.clear()
+            seen = stats["bytes"]
 
     def _pump(self) -> None:
         """One read of a paced port (mock speed=max), in the caller's thread."""
@@ -694,6 +709,7 @@ class Rig:
         with self._cond:
             self._closing = True
             self._cond.notify_all()
+        self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self.stop_recording()

@@ -210,13 +210,14 @@ class FirmwareModel:
                 out.append(self._sample())
             if self.t >= t_end:
                 return b"".join(out)
-            t_next = min(t_end, self._next_sample, self.t + self.plant.time_to_limits())
+            duty = self._duty_fraction(self.applied())
+            t_next = min(t_end, self._next_sample, self.t + self.plant.time_to_limits(duty=duty))
             bite = self._last_rx + wire.WATCHDOG_MS * 1e-3
             # (only a running motor has a watchdog to wait for; a bite that rounds onto
             # self.t is due now, not a step of zero that would never end)
             if any(self.commanded) and bite > self.t:
                 t_next = min(t_next, bite)
-            self.plant.step(t_next - self.t, self._duty_fraction(self.applied()))
+            self.plant.step(t_next - self.t, duty)
             self.t = t_next
             self._check_watchdog()
 

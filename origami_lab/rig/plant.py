@@ -361,12 +361,7 @@ class Plant:
         decay = math.exp(-dt / tau)
         h = 0.5 * self.params.thread.hysteresis
         lo, hi = self.l_min, self.l_max
-        duty = tuple(duty)
-        if duty != self._duty:  # duties change only with a command: reuse the targets
-            db, scale = m.deadband, m.no_load_speed / (1.0 - m.deadband)
-            self._duty = duty
-            self._driven = [math.copysign(max(min(abs(u), 1.0) - db, 0.0) * scale, u) for u in duty]
-        targets = self._driven
+        targets = self._targets(duty)
         for i, target in enumerate(targets):
             w = self._w[i]
             angle = target * dt + (w - target) * tau * (1.0 - decay)
@@ -465,24 +460,43 @@ class Plant:
         """Points the history holds now (at most :attr:`history_points`)."""
         return len(self._hist_t) + (self._pending_t is not None)
 
-    def time_to_limits(self, resolution: float = 0.5e-3) -> float:
+    def _targets(self, duty) -> list[float]:
+        """Target speeds [rad/s] of the motors at ``duty``; they become the driven ones
+        (duties change only with a command: the last ones' targets are reused)."""
+        duty = tuple(duty)
+        if duty != self._duty:
+            m = self.params.motor
+            db, scale = m.deadband, m.no_load_speed / (1.0 - m.deadband)
+            self._duty = duty
+            self._driven = [math.copysign(max(min(abs(u), 1.0) - db, 0.0) * scale, u) for u in duty]
+        return self._driven
+
+    def time_to_limits(self, resolution: float = 0.5e-3, duty=None) -> float:
         """Time [s] in which no tendon can reach a limit switch it is not on yet.
 
-        A bound from the top speed, at least ``resolution`` [s]; the firmware model steps
-        no further between two looks at its end-stops (inf when nothing moves).
+        At least ``resolution`` [s]; the firmware model steps no further between two
+        looks at its end-stops (inf when nothing moves, or nothing can reach one).
+        ``duty`` is the next step's (default: the last step's). The bound follows from
+        the motor's first-order response: a driven tendon's speed stays between its speed
+        now and its target speed, and a coasting one (duty in the deadband, or held at an
+        end-stop) travels at most ``|ω|·τ·r`` more in all. A tendon on a switch can only
+        reach the other one (leaving a switch changes no duty on the pins).
         """
         m = self.params.motor
-        v_max = m.no_load_speed * m.pulley_radius
+        radius, tau = m.pulley_radius, m.time_constant
         margin = self.params.body.switch_margin
-        gaps = [
-            min(x - self.l_min, self.l_max - x) - margin
-            for x, w, driven in zip(self._l, self._w, self._driven, strict=True)
-            if w or driven
-        ]
-        gaps = [g for g in gaps if g > 0]
-        if not gaps:
-            return math.inf if not any(self._w) and not any(self._driven) else resolution
-        return max(resolution, min(gaps) / v_max)
+        lo, hi = self.l_min + margin, self.l_max - margin  # where the switches close
+        targets = self._driven if duty is None else self._targets(duty)
+        soonest = math.inf
+        for x, w, target in zip(self._l, self._w, targets, strict=True):
+            if not (w or target):
+                continue
+            to_lo, to_hi = x - lo, hi - x
+            gap = min(to_lo, to_hi) if to_lo > 0 and to_hi > 0 else max(to_lo, to_hi)
+            speed = max(abs(w), abs(target)) * radius
+            if target or abs(w) * tau * radius >= gap:  # coasting: it may still get there
+                soonest = min(soonest, gap / speed)
+        return soonest if soonest == math.inf else max(resolution, soonest)
 
     def limit_list(self) -> list[int]:
         """:meth:`limits` as a list of ints (the firmware model's fast path)."""
