@@ -133,6 +133,36 @@ def test_ghost_shape_and_ghost_tip(scene):
         scene.transforms(BENT, ghost=[0.1, 0.2])
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.floats(0.11, 0.17),
+    st.floats(-np.pi, np.pi),
+    st.floats(0.0, 2.5),
+    st.sampled_from(["none", "shape", "tip"]),
+)
+def test_one_backbone_per_frame_is_the_composition_of_the_kinematics(scene, L, phi, theta, kind):
+    """The frame's single 2n-link backbone gives what the kinematics functions give one
+    by one: units (link_transforms), rings (backbone), tendons (tendon_paths), tips."""
+    cfg = kinematics.Config(L, phi, theta)
+    ghost = {"none": None, "shape": kinematics.Config(0.16, -phi, 0.5 * theta + 0.1)}.get(
+        kind, np.array([0.01, -0.02, 0.15])
+    )
+    m = scene.transforms(cfg, ghost=ghost)
+    n = G.n_links
+    np.testing.assert_allclose(m[rows(scene, "/origami/units/")],
+                               link_transforms(cfg, n, scene.pitch), atol=1e-14)  # fmt: skip
+    np.testing.assert_allclose(m[rows(scene, "/origami/rings/")],
+                               kinematics.backbone(cfg, n)[1:], atol=1e-14)  # fmt: skip
+    holes = tendon_paths(cfg, G)
+    t = m[rows(scene, "/origami/tendons/")].reshape(G.n_tendons, n, 4, 4)
+    np.testing.assert_allclose(apply(t, np.zeros(3)), holes[:-1].transpose(1, 0, 2), atol=1e-14)
+    tip = kinematics.tip_position(cfg, n)
+    np.testing.assert_allclose(m[scene.paths.index("/origami/tip"), :3, 3], tip, atol=1e-14)
+    if kind == "shape":
+        np.testing.assert_allclose(m[rows(scene, "/origami/ghost/shape/rings/")],
+                                   kinematics.backbone(ghost, n)[1:], atol=1e-14)  # fmt: skip
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
 def test_orthonormal_basis_completes_any_direction(x, y, z):

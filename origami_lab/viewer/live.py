@@ -304,9 +304,8 @@ class ManipulatorViewer:
             capture, in the base frame), or None to hide the ghost.
         """
         kind = ghost_kind(ghost)
-        tip = self.scene.tip(cfg)
-        trail = self._trail.push(tip)
-        transforms = self.scene.transforms(cfg, ghost, trail)
+        transforms, tip = self.scene.frame(cfg, ghost)
+        self.scene.put_trail(transforms, tip, self._trail.push(tip))
         if kind != self._ghost_kind:
             self._server.send_commands(self.scene.ghost_commands(kind))
             self._ghost_kind = kind

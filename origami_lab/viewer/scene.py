@@ -35,7 +35,6 @@ import numpy as np
 
 from origami_lab import kinematics
 from origami_lab.geometry import ManipulatorGeometry
-from origami_lab.plots import tendon_paths
 from origami_lab.viewer._meshcat import Path, SetObject, SetProperty, SetTransform
 from origami_lab.viewer._meshcat import geometry as mg
 
@@ -221,25 +220,35 @@ def orthonormal_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Duff et al., "Building an orthonormal basis, revisited" (JCGT 2017): no branch and no
     cancellation for any direction, so ``b1 × b2 = u`` holds to rounding.
     """
+    u = np.asarray(u, dtype=float)
+    out = np.empty((*u.shape[:-1], 3, 2))
+    _basis_into(u, out)
+    return out[..., 0], out[..., 1]
+
+
+def _basis_into(u: np.ndarray, out: np.ndarray) -> None:
+    """:func:`orthonormal_basis` of ``u`` (..., 3) written into columns 0 and 1 of ``out``
+    (..., ≥3, ≥2), rows 0–2 (a transform's rotation part, with no stacking)."""
     x, y, z = u[..., 0], u[..., 1], u[..., 2]
     sign = np.where(z >= 0, 1.0, -1.0)
     a = -1.0 / (sign + z)
     b = x * y * a
-    b1 = np.stack([1.0 + sign * x * x * a, sign * b, -sign * x], axis=-1)
-    b2 = np.stack([b, sign + y * y * a, -y], axis=-1)
-    return b1, b2
+    out[..., 0, 0] = 1.0 + sign * x * x * a
+    out[..., 1, 0] = sign * b
+    out[..., 2, 0] = -sign * x
+    out[..., 0, 1] = b
+    out[..., 1, 1] = sign + y * y * a
+    out[..., 2, 1] = -y
 
 
 def segment_transforms(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
     """Transforms (..., 4, 4) that carry a unit prism along z from 0 to 1 onto p0 → p1."""
     axis = p1 - p0
-    length = np.linalg.norm(axis, axis=-1, keepdims=True)
+    length = np.sqrt((axis * axis).sum(axis=-1))[..., None]
     u = axis / np.where(length > 0, length, 1.0)
     u = np.where(length > 0, u, [0.0, 0.0, 1.0])
-    b1, b2 = orthonormal_basis(u)
     m = np.zeros((*p0.shape[:-1], 4, 4))
-    m[..., :3, 0] = b1
-    m[..., :3, 1] = b2
+    _basis_into(u, m)
     m[..., :3, 2] = u * np.maximum(length, 1e-9)  # a zero scale breaks meshcat's decompose
     m[..., :3, 3] = p0
     m[..., 3, 3] = 1.0
@@ -389,6 +398,15 @@ class ManipulatorScene:
             "ghost_tip": [f"{ROOT}/ghost/tip"],
         }
         self.paths: tuple[str, ...] = tuple(p for g in groups.values() for p in g)
+        self._last_trail: tuple[np.ndarray, np.ndarray] | None = None  # (points, rows)
+        # the tendon holes in a ring's frame, homogeneous (n_tendons, 4)
+        self._holes = np.column_stack(
+            [
+                self.geometry.tendon_holes,
+                np.zeros(self.geometry.n_tendons),
+                np.ones(self.geometry.n_tendons),
+            ]
+        )
         self._slices = {}
         start = 0
         for name, g in groups.items():
@@ -529,46 +547,78 @@ class ManipulatorScene:
             Past tip positions [m], newest first (:class:`TipTrail`); k ≤ trail_length.
             Default: all at the tip.
         """
-        cfg = _scalar_config(cfg, "cfg")
-        g = self.geometry
-        n = g.n_links
-        m = np.zeros((len(self.paths), 4, 4))
-        frames = kinematics.backbone(cfg, n)
-        tip = frames[-1, :3, 3]
-        m[self._slices["units"]] = link_transforms(cfg, n, self.pitch)
-        m[self._slices["rings"]] = frames[1:]
-        holes = tendon_paths(cfg, g)  # (n+1, 3, 3)
-        seg = segment_transforms(holes[:-1], holes[1:])  # (n, 3, 4, 4)
-        m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(-1, 4, 4)
-        m[self._slices["tip"]] = translations(tip, self.style.tip_radius)[None]
-        m[self._slices["trail"]] = self._trail_transforms(tip, trail)
-        m[self._slices["ghost_links"]] = np.eye(4)
-        m[self._slices["ghost_rings"]] = np.eye(4)
-        m[self._slices["ghost_tip"]] = translations(tip, 1.4 * self.style.tip_radius)[None]
-        kind = ghost_kind(ghost)
-        if kind == "shape":
-            gcfg = _scalar_config(ghost, "ghost")
-            gframes = kinematics.backbone(gcfg, n)
-            origins = gframes[:, :3, 3]
-            m[self._slices["ghost_links"]] = segment_transforms(origins[:-1], origins[1:])
-            m[self._slices["ghost_rings"]] = gframes[1:]
-            m[self._slices["ghost_tip"]] = translations(origins[-1], 1.4 * self.style.tip_radius)[
-                None
-            ]
-        elif kind == "tip":
-            point = np.asarray(ghost, dtype=float)
-            m[self._slices["ghost_tip"]] = translations(point, 1.4 * self.style.tip_radius)[None]
+        m, tip = self.frame(cfg, ghost)
+        self.put_trail(m, tip, trail)
         return m
+
+    def put_trail(self, m: np.ndarray, tip, trail=None) -> None:
+        """Fill the trail's rows of a :meth:`frame` ``m`` (trail as in :meth:`transforms`)."""
+        m[self._slices["trail"]] = self._trail_transforms(tip, trail)
+
+    def frame(self, cfg: kinematics.Config, ghost=None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`transforms` without the trail (its rows left at zero), and the tip (3,) [m].
+
+        One frame costs one :func:`~origami_lab.kinematics.backbone` of 2n links (for the
+        estimate and a ghost shape together): its even frames, with their origins pushed
+        out by 1/cos(θ/4n), are the n-link backbone's (frame j of either turns by jθ/n,
+        and the n-link origins lie that much further out along the same rays, eq. (2));
+        its odd frames turn the units. ``tests/test_viewer.py`` holds this to the
+        function-by-function composition.
+        """
+        cfg = _scalar_config(cfg, "cfg")
+        kind = ghost_kind(ghost)
+        n = self.geometry.n_links
+        shapes = [cfg, _scalar_config(ghost, "ghost")] if kind == "shape" else [cfg]
+        both = kinematics.Config(*(np.array(x) for x in zip(*shapes, strict=True)))
+        fine = kinematics.backbone(both, 2 * n)  # (1 or 2, 2n + 1, 4, 4)
+        frames = fine[:, ::2].copy()
+        frames[..., :3, 3] /= np.cos(both.theta / (4 * n))[:, None, None]
+        m = np.zeros((len(self.paths), 4, 4))
+        est = frames[0]
+        tip = est[-1, :3, 3].copy()
+        units = fine[0, 1::2].copy()  # turned like link j, (2j − 1)θ/(2n)
+        units[:, :3, 2] *= (cfg.L / n) / self.pitch
+        units[:, :3, 3] = est[:-1, :3, 3]
+        m[self._slices["units"]] = units
+        m[self._slices["rings"]] = est[1:]
+        # the tendons' segments (tendon-major, as the paths), and the ghost's links after them
+        holes = (est @ self._holes.T)[:, :3, :].transpose(2, 0, 1)  # (tendon, n+1, 3)
+        starts, ends = [holes[:, :-1].reshape(-1, 3)], [holes[:, 1:].reshape(-1, 3)]
+        if kind == "shape":
+            origins = frames[1, :, :3, 3]
+            starts.append(origins[:-1])
+            ends.append(origins[1:])
+        seg = segment_transforms(np.concatenate(starts), np.concatenate(ends))
+        n_seg = self.geometry.n_tendons * n
+        m[self._slices["tendons"]] = seg[:n_seg]
+        m[self._slices["tip"]] = translations(tip, self.style.tip_radius)[None]
+        ghost_tip = tip
+        if kind == "shape":
+            m[self._slices["ghost_links"]] = seg[n_seg:]
+            m[self._slices["ghost_rings"]] = frames[1, 1:]
+            ghost_tip = origins[-1]
+        else:
+            m[self._slices["ghost_links"]] = np.eye(4)
+            m[self._slices["ghost_rings"]] = np.eye(4)
+            if kind == "tip":
+                ghost_tip = np.asarray(ghost, dtype=float)
+        m[self._slices["ghost_tip"]] = translations(ghost_tip, 1.4 * self.style.tip_radius)[None]
+        return m, tip
 
     def _trail_transforms(self, tip, trail) -> np.ndarray:
         k = self.style.trail_length
         pts = np.asarray(tip, dtype=float)[None] if trail is None else np.asarray(trail, float)
+        last = self._last_trail
+        if last is not None and last[0].shape == pts.shape and np.array_equal(last[0], pts):
+            return last[1]  # the tip moved less than trail_step: the trail stands still
         if pts.ndim != 2 or pts.shape[1] != 3 or not 0 < len(pts) <= k:
             raise ValueError(f"trail must have shape (1…{k}, 3) [m], got {pts.shape}")
         # Slots past the kept points wait, hidden inside the oldest one.
         filled = np.vstack([pts, np.repeat(pts[-1:], k - len(pts), axis=0)])
         radius = self.style.tip_radius * (0.8 - 0.5 * np.arange(k) / k)
-        return translations(filled, radius)
+        out = translations(filled, radius)
+        self._last_trail = (pts.copy(), out)
+        return out
 
 
 # ------------------------------------------------------------------------ helpers
