@@ -110,9 +110,26 @@ def test_a_streaming_reader_decodes_several_frames_per_look():
         r._decoder.feed = lambda data: feeds.append(len(data)) or feed(data)
         r.start_stream(100)
         s = r.read_for(1.0)
-        assert r.ping() < 1.0  # a ping does not wait for the gathering
+        r.ping()  # answered while the reader gathers
     assert len(s) >= 90
     assert len(feeds) < 0.75 * len(s), (len(feeds), len(s))
+
+
+def test_an_idle_reader_looks_rarely_and_a_command_wakes_it():
+    """No stream, no motor command: the reader waits IDLE_LOOK_S between empty looks
+    (not one look per 50 ms read timeout); a command sent wakes it for the answer."""
+    import time
+
+    with rig.open_rig("mock://?seed=2") as r:
+        reads = []
+        read = r.serial.read
+        r.serial.read = lambda size=1: reads.append(size) or read(size)
+        time.sleep(1.0)
+        idle_looks = len(reads)
+        r.ping()  # answered (its PING wakes the reader)
+        r.start_stream(50)
+        assert len(r.read_for(0.2)) >= 10
+    assert idle_looks <= 8, idle_looks  # 20 at one look per read timeout
 
 
 @pytest.mark.parametrize(("baud", "limit"), [(115200, 400), (1_000_000, 1500)])

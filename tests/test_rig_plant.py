@@ -63,7 +63,7 @@ def test_time_to_limits_bounds_when_a_new_switch_closes(start, duty, t_start):
     p.step(t_start, start)  # somewhere in the travel, the motors at some speed
     before = p.limit_list()
     t = p.time_to_limits(duty=duty)
-    span = min(t, 5.0)
+    span = min(t, 5.0) * (1 - 1e-9)  # (at t itself a switch may close: it is then looked at)
     for _ in range(200):
         p.step(span / 200, duty)
         now = p.limit_list()

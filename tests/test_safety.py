@@ -51,13 +51,15 @@ def test_a_loop_that_raises_stops_the_motors_within_500_ms_on_the_firmware(built
         t_pwm = h.first_event(lambda e: e.motor == 1 and e.duty > 0).t
         assert h.wait_for(lambda: _event(h, lambda e: e.motor == 1 and e.duty == 0, t_pwm), WAIT)
         t_off = h.first_event(lambda e: e.motor == 1 and e.duty == 0, after=t_pwm).t
-        r.read_for(0.3, timeout=WAIT)
-        s = r.read_for(0.1, timeout=WAIT)  # stamped well after the stop
+        s = r.read_for(0.1, timeout=WAIT)
+        while s["t"][-1] < t_off + 0.2:  # what was buffered before the stop, and more
+            s = np.concatenate([s, r.read_for(0.1, timeout=WAIT)])
+        s = s[s["t"] > t_off + 0.1]  # stamped well after the stop
         stats = r.stats
     # The driver's own stop lands at 0.4-0.5 s; on a loaded host its STOP_ALL may come
     # late, and then the board's watchdog (500 ms plus its loop's latency) is the stop.
     assert t_off - t_on <= wire.WATCHDOG_MS * 1e-3 + 0.002, t_off - t_on
     assert h.stby == 1  # stopped by the host's STOP_ALL, not by the board's watchdog
-    assert s["t"][0] > t_off
+    assert len(s) >= 5
     assert not np.any(s["flags"] & wire.FLAG_WATCHDOG) and not s["motors"].any()
     assert stats["lapsed_commands"] == 1

@@ -68,6 +68,11 @@ or two) instead of waking for each frame, and twice per frame (its first byte, t
 rest). Samples reach :meth:`Rig.read` at most this much later; a :meth:`Rig.ping` wakes
 the reader at once. The reader still looks more often than :data:`LOOK_S`."""
 
+IDLE_LOOK_S = 0.2
+"""With no stream asked and no motor command to tend, the reader waits this long [s]
+between looks that found nothing (a board sends nothing unasked but a HELLO after a
+reset, or an ERROR): an idle rig costs next to nothing. Any command sent wakes it."""
+
 _PACED_STEP_S = 0.05
 """Board time one read of a paced port runs the simulation [s] when its read timeout is
 unset (``protocol_mock``'s ``_MAX_IDLE_STEP``); with a timeout, it runs that long."""
@@ -226,7 +231,8 @@ class Rig:
         self._recorder = None
         self._rec_lock = threading.Lock()
         self._closing = False
-        self._wake = threading.Event()  # cuts the reader's gathering wait short
+        self._wake = threading.Event()  # cuts the reader's gathering or idle wait short
+        self._idle = False  # the reader waits IDLE_LOOK_S: a command wakes it
         self._gone: BaseException | None = None
         self.hello = self._handshake(timeout)
         self.n_channels = int(self.hello["n_channels"])
@@ -303,6 +309,8 @@ class Rig:
                 raise RigDisconnected(f"{self.port}: disconnected ({e})") from e
             self._last_tx_wall = time.monotonic()
             self._last_tx_board = self._board_clock if self._paced else self._unwrap.last_t
+        if self._idle:  # an answer, a stream or a command to tend may follow: look now
+            self._wake.set()
 
     def _check_alive(self) -> None:
         if self._gone is not None:
@@ -420,6 +428,12 @@ class Rig:
             if self._stream_rate is not None and stats["bytes"] != seen:
                 # bytes came in just now: let the next frames gather (see GATHER_S)
                 self._wake.wait(GATHER_S)
+                self._wake.clear()
+            elif self._stream_rate is None and self._hold is None and stats["bytes"] == seen:
+                # nothing asked, nothing to tend, nothing came: look less often
+                self._idle = True
+                self._wake.wait(IDLE_LOOK_S)
+                self._idle = False
                 self._wake.clear()
             seen = stats["bytes"]
 
