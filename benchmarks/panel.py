@@ -34,6 +34,12 @@ def _cpu_rate(seconds: float, cpu, ticks) -> tuple[float, float]:
     return 100 * (c1 - c0) / (w1 - w0), (n1 - n0) / (w1 - w0)
 
 
+def _per_update(busy: float, rate: float) -> str:
+    """CPU time per update [ms] from % of one core and updates/s: what a loaded machine
+    changes least (it slows the updates, not the work each one does)."""
+    return f"{10 * busy / rate:4.2f} ms CPU per update" if rate > 0 else "no updates"
+
+
 def in_process(seconds: float) -> None:
     from origami_lab.widgets import LabPanel
 
@@ -54,8 +60,8 @@ def in_process(seconds: float) -> None:
             panel.close()
         label = "with the 3D view" if viewer is None else "without the 3D view"
         print(
-            f"  {label:20} streaming {busy:5.1f} % of one core, {rate:5.1f} updates/s; "
-            f"idle {idle:4.1f} %"
+            f"  {label:20} streaming {busy:5.1f} % of one core, {rate:5.1f} updates/s "
+            f"({_per_update(busy, rate)}); idle {idle:4.2f} %"
         )
 
 
@@ -124,7 +130,8 @@ def in_kernel(seconds: float) -> None:
     heavy = [m for m in ("matplotlib", "scipy", "ezdxf", "pandas", "PIL") if m in mods.split()]
     print(f"A kernel running notebook 06 (mock://?speed=1, the updater on), {seconds:g} s each")
     print(
-        f"  streaming {busy:5.1f} % of one core, {rate:5.1f} updates/s; idle {idle:4.1f} %; "
+        f"  streaming {busy:5.1f} % of one core, {rate:5.1f} updates/s "
+        f"({_per_update(busy, rate)}); idle {idle:4.2f} %; "
         f"RSS {rss:.0f} MB streaming (a bare kernel: {base_mb:.0f} MB)"
     )
     print(f"  heavy packages imported: {', '.join(heavy) or 'none'}")
