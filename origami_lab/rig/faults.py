@@ -247,9 +247,12 @@ class Coupling:
         """:meth:`limit_list` as int8 (n,)."""
         return np.array(self.limit_list(), dtype=np.int8)
 
-    def time_to_limits(self, resolution: float = 0.5e-3) -> float:
-        """The plant's :meth:`~origami_lab.rig.plant.Plant.time_to_limits`."""
-        return self.plant.time_to_limits(resolution)
+    def time_to_limits(self, resolution: float = 0.5e-3, duty=None) -> float:
+        """The plant's :meth:`~origami_lab.rig.plant.Plant.time_to_limits`, for the
+        driver outputs' ``duty`` (n,) as the faulty wiring hands it to the motors."""
+        if duty is not None and self._motor:
+            duty = self.motor_duties(duty)
+        return self.plant.time_to_limits(resolution, duty=duty)
 
     def press(self, channel: int, closed: bool = True) -> None:
         """Hold limit switch ``channel`` (from 0) closed, or let it go (:class:`Bench`)."""

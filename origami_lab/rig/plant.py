@@ -535,9 +535,7 @@ class Plant:
         loaded = self._world is not None and self._world.payload is not None
         top = m.no_load_speed if loaded else 0.0
         soonest = math.inf
-        for x, lo, hi, w, target in zip(
-            self._l, self._lo, self._hi, self._w, targets, strict=True
-        ):
+        for x, lo, hi, w, target in zip(self._l, self._lo, self._hi, self._w, targets, strict=True):
             if not (w or target or loaded):
                 continue
             to_lo, to_hi = x - (lo + margin), (hi - margin) - x  # where the switches close

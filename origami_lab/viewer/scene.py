@@ -402,7 +402,7 @@ class ManipulatorScene:
         # the tendon holes in a ring's frame, homogeneous (n_tendons, 4)
         self._holes = np.column_stack(
             [
-                self.geometry.tendon_holes,
+                self._base_holes(),
                 np.zeros(self.geometry.n_tendons),
                 np.ones(self.geometry.n_tendons),
             ]

@@ -181,6 +181,12 @@ class StackScene(ManipulatorScene):
             ]
         return m
 
+    def frame(self, cfg: kinematics.Config, ghost=None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`transforms` without the trail (its rows left at zero), and the tip (3,) [m]."""
+        m = self.transforms(cfg, ghost)
+        m[self._slices["trail"]] = 0.0
+        return m, m[self._slices["tip"]][0, :3, 3].copy()
+
     def _configs(self, cfg, what: str) -> kinematics.Config:
         n = self.stack.n_modules
         try:
