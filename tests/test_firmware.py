@@ -117,6 +117,28 @@ def test_handshake(built):
         assert r.stats["board_errors"] == 0
 
 
+def test_the_boot_hello_survives_a_frame_the_reset_cut_short(built):
+    """A reset mid-frame leaves half a SAMPLE at the host with no delimiter: the chip's
+    first byte after boot is one (0x00), as the mock's, so the HELLO decodes after it."""
+    from origami_lab.rig.firmware_model import FirmwareModel
+    from origami_lab.rig.plant import Plant
+
+    ser = serial.serial_for_url("sim://?plant=0&speed=max", timeout=WAIT)
+    try:
+        boot = bytearray()
+        deadline = time.monotonic() + WAIT
+        while boot.count(0) < 2 and time.monotonic() < deadline:  # the delimiter, HELLO's end
+            boot += ser.read(1)
+    finally:
+        ser.close()
+    mock_boot = FirmwareModel(Plant()).boot()
+    assert boot[0] == 0 and mock_boot[0] == 0
+    half = wire.encode("SAMPLE", 9, t_us=1, counts=[1, 2, 3], motors=[0, 0, 0], flags=0)[:11]
+    for b in (bytes(boot), mock_boot):
+        out = wire.Decoder().feed(half + b)
+        assert [m.name for m in out.messages] == ["HELLO"], b.hex()
+
+
 def test_fast_build_says_hello_at_1_mbaud(built):
     """The 1,000,000-baud build handshakes at that rate and advertises a higher limit."""
     with open_sim(baudrate=115200) as slow, open_sim(baudrate=1000000) as fast:

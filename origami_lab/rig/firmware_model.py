@@ -3,8 +3,9 @@
 The mock (:mod:`origami_lab.rig.protocol_mock`) runs this model against the plant; the
 Arduino sketch implements the same rules in C on :file:`protocol.h`:
 
-- at boot, send HELLO (firmware name and version, protocol version, board id, ADC bits
-  and reference, the readout chain, the channel count, rate limits);
+- at boot, send a delimiter byte (it ends a frame the reset cut short) and HELLO
+  (firmware name and version, protocol version, board id, ADC bits and reference, the
+  readout chain, the channel count, rate limits);
 - on STREAM(enable, rate), sample every channel (A0–A2 on the Uno) every 1/rate s on a
   timer and send SAMPLE;
   a rate outside [RATE_MIN_HZ, rate_max_hz(baud)] is refused with ERROR(BAD_RATE);
@@ -132,9 +133,11 @@ class FirmwareModel:
         )
 
     def boot(self) -> bytes:
-        """Power-on: motors off, not streaming, HELLO out."""
+        """Power-on: motors off, not streaming, one delimiter byte (it ends a frame that
+        the reset cut short on the way out), then HELLO."""
         self._reset()
-        return self.hello()
+        self._tx_free = max(self._tx_free, self.t) + self.byte_time
+        return b"\x00" + self.hello()
 
     # ------------------------------------------------------------------- frames in
 

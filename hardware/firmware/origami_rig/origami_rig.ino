@@ -4,7 +4,7 @@
  * (ATmega2560, 16 MHz; two modules, 6 tendons): the pins are boards.h's. Speaks the binary wire protocol of protocol.h
  * (generated from origami_lab/rig/wire.py -- never edit it by hand):
  *
- *   - HELLO at boot and on GET_HELLO;
+ *   - HELLO at boot (after one delimiter byte) and on GET_HELLO;
  *   - STREAM: Timer1 ticks at the requested rate; each tick starts an interrupt-driven
  *     conversion of A0 .. A(n-1) (the Wheatstone bridges) and stamps it with
  *     micros(); the main loop sends the finished reading as one SAMPLE frame;
@@ -398,6 +398,9 @@ void setup() {
   adc_ch = N_CH;
   DIDR0 = (uint8_t)((1u << N_CH) - 1);  /* analog inputs A0..: no digital buffers */
   Serial.begin(ORIGAMI_BAUD);
+  /* A reset may cut a frame short on its way out: a leading delimiter ends that half
+   * frame at the host, so the boot HELLO is not glued to it (and lost to its CRC). */
+  Serial.write((uint8_t)0);
   send_hello();
   last_rx_us = micros();
   wdt_enable(WDTO_250MS);
