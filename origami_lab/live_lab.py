@@ -28,6 +28,12 @@ sliders call :meth:`~LiveLab.set_target` and :meth:`~LiveLab.set_config`, its bu
 :meth:`~LiveLab.connect`, :meth:`~LiveLab.start`, :meth:`~LiveLab.stop`; it draws what
 :meth:`~LiveLab.step` returns. Everything here runs and is tested without ipywidgets.
 
+A stack (issue 14): with ``geometry=StackGeometry.uniform(2)`` on ``mock://?modules=2``
+the lab takes one θ, φ, ΔL per module (:meth:`LiveLab.set_config`; what is out of reach
+is told by :func:`stack_out_of_reach`, module by module and tendon by tendon through the
+modules below) or a tip target, solved by the stack's damped-least-squares inverse
+kinematics (:meth:`LiveLab.set_tip`), and the loop runs on all of its tendons at once.
+
 Also here: :func:`reach_interval` (the ΔL that keeps a bend within the tendons' travel),
 :func:`out_of_reach` (why a configuration cannot be reached, in words),
 :func:`mock_calibration` (the mock's length maps, the paper's way) and
@@ -46,7 +52,7 @@ import numpy as np
 
 from origami_lab import experiments, kinematics
 from origami_lab.calibration import TendonMaps
-from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.reconstruction import Estimator, StreamingReconstructor, Trajectory
 from origami_lab.rig import RigDisconnected, RigError, RigTimeout, open_rig
 from origami_lab.rig.driver import HOLD_S
@@ -108,12 +114,15 @@ def reach_interval(theta: float, phi: float, geometry: ManipulatorGeometry) -> t
     return float(-geometry.stroke + dt * c.max()), float(dt * c.min())
 
 
-def out_of_reach(theta: float, phi: float, delta_L: float, geometry: ManipulatorGeometry):
+def out_of_reach(
+    theta: float, phi: float, delta_L: float, geometry: ManipulatorGeometry, *, first: int = 1
+):
     """Why the configuration (θ, φ [rad], ΔL [m]) cannot be reached, in words; None if it can.
 
     The reason names the tendon that would leave its travel, the length it would need
     and what would be reachable instead (the ΔL range of :func:`reach_interval`, or
-    "bend less" when no ΔL reaches the bend).
+    "bend less" when no ΔL reaches the bend). ``first`` is the number the reason gives
+    the module's first tendon (a stack's upper module counts on from the modules below).
     """
     g = geometry
     lo, hi = reach_interval(theta, phi, g)
@@ -132,15 +141,80 @@ def out_of_reach(theta: float, phi: float, delta_L: float, geometry: Manipulator
     else:
         fix = f"ΔL must be between {lo * 1e3:.1f} and {hi * 1e3:.1f} mm"
     return (
-        f"Out of reach: {where} at ΔL = {delta_L * 1e3:.1f} mm needs tendon {i + 1} at "
+        f"Out of reach: {where} at ΔL = {delta_L * 1e3:.1f} mm needs tendon {i + first} at "
         f"{lengths[i] * 1e3:.1f} mm, {side}; {fix}. Nothing sent."
+    )
+
+
+def module_configs(theta, phi, delta_L, stack: StackGeometry) -> kinematics.Config:
+    """Per-module (θ, φ [rad], ΔL [m]) as the stack's ``Config`` (fields (n_modules,)):
+    ``L_k = rest_length_k + ΔL_k``. Scalars apply to every module."""
+    n = stack.n_modules
+    try:
+        theta, phi, delta_L = (
+            np.broadcast_to(np.asarray(x, dtype=float), (n,)).copy() for x in (theta, phi, delta_L)
+        )
+    except ValueError:
+        raise ValueError(
+            f"a stack of {n} modules needs one θ, φ and ΔL per module (or one for all), got "
+            f"θ {np.shape(theta)}, φ {np.shape(phi)}, ΔL {np.shape(delta_L)}"
+        ) from None
+    rest = np.array([m.rest_length for m in stack.modules])
+    return kinematics.Config(rest + delta_L, phi, theta)
+
+
+def stack_out_of_reach(theta, phi, delta_L, stack: StackGeometry):
+    """Why the stack's per-module (θ, φ [rad], ΔL [m]) cannot be reached, in words; None
+    if it can.
+
+    Two kinds of limit (the routing of :class:`~origami_lab.geometry.StackGeometry`):
+    each module's own tendons must stay within that module's travel inside it (the
+    module neither stretches past its rest length nor folds past its stroke:
+    :func:`out_of_reach` of the module, its tendons numbered as the stack's); and each
+    tendon's whole length, through every module below its own, within its motor's
+    travel ``[rest − stroke, rest]``. An upper module's tendon passes the lower modules
+    at its own angle, so a bend below lengthens it on the outside of that bend.
+    """
+    cfgs = module_configs(theta, phi, delta_L, stack)
+    first = 1
+    for k, m in enumerate(stack.modules):
+        reason = out_of_reach(
+            float(cfgs.theta[k]), float(cfgs.phi[k]), float(cfgs.L[k] - m.rest_length), m,
+            first=first,
+        )  # fmt: skip
+        if reason is not None:
+            return f"Module {k + 1}: {reason}"
+        first += m.n_tendons
+    lengths = kinematics.stack_config_to_tendons(cfgs, stack)
+    lo, hi = stack.min_tendon_lengths, stack.rest_lengths
+    over = np.maximum(lengths - hi, lo - lengths)
+    if not (over > _SLACK).any():
+        return None
+    t = int(np.argmax(over))
+    k = stack.tendon_module[t]
+    below = ", ".join(str(j + 1) for j in range(k))
+    if lengths[t] > hi[t]:
+        side = (
+            f"longer than its rest length {hi[t] * 1e3:.1f} mm: tendons only pull. It passes "
+            f"module(s) {below} at {np.degrees(stack.tendon_angles[t]) % 360:.0f}°, on the "
+            f"outside of their bend; bend them less, or shorten module {k + 1} (ΔL)"
+        )
+    else:
+        side = (
+            f"shorter than its travel allows, {lo[t] * 1e3:.1f} mm: the bends of module(s) "
+            f"{below} already shorten it where it passes them; bend them less, or lengthen "
+            f"module {k + 1} (ΔL)"
+        )
+    return (
+        f"Out of reach: tendon {t + 1} (module {k + 1}'s, through module(s) {below}) would be "
+        f"{lengths[t] * 1e3:.1f} mm, {side}. Nothing sent."
     )
 
 
 # ------------------------------------------------------------------------- calibration
 
 
-def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3) -> TendonMaps:
+def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3, modules: int = 1) -> TendonMaps:
     """Resistance → length maps of the mock's tendons, made the paper's way.
 
     Pulls each tendon of ``mock://?seed=SEED&tendons=N&speed=max`` through its range while
@@ -156,12 +230,17 @@ def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3) -> TendonMap
         The mock's seed (the threads are the same for every seed; noise differs).
     tendons : int
         Tendons of the mock (``mock://?tendons=``), evenly spaced from +y.
+    modules : int
+        Modules of the mock (``mock://?modules=``, three tendons each): one map per
+        tendon of the stack, module by module.
     """
     if path is not None and Path(path).exists():
         return TendonMaps.load(path)
     url = f"mock://?seed={int(seed)}&speed=max"
     if tendons != 3:
         url += f"&tendons={int(tendons)}"
+    if modules != 1:
+        url += f"&modules={int(modules)}"
     with open_rig(url) as r:
         maps, _, _ = experiments.calibrate_on_mock(r, r.chain, seed=seed)
     if path is not None:
@@ -179,8 +258,9 @@ def plot_history(history: dict, geometry: ManipulatorGeometry | None = None, *, 
     ----------
     history : dict
         :meth:`LiveLab.history` (or ``LabPanel.history()``).
-    geometry : ManipulatorGeometry, optional
-        For the bend of the lengths (eq. (3)); default ``ManipulatorGeometry()``.
+    geometry : ManipulatorGeometry or StackGeometry, optional
+        For the bend of the lengths (eq. (3); a stack's solved base up, one line per
+        module); default ``ManipulatorGeometry()``.
     fig : matplotlib Figure or SubFigure, optional
         Where to draw two panels; a new 11 × 3.8 in figure by default.
 
@@ -214,12 +294,21 @@ def plot_history(history: dict, geometry: ManipulatorGeometry | None = None, *, 
         "true_lengths": ("tab:orange", ":", "θ truth"),
         "target": ("gray", "--", "θ target"),
     }
+    stack = isinstance(g, StackGeometry)
+    widths = (2.0, 1.0, 1.4)  # a stack: module 1 thick, module 2 thin, …
     for key, (colour, ls, label) in styles.items():
         seen = np.isfinite(history[key]).all(axis=-1)  # no truth off a simulated rig
-        if seen.any():
+        if not seen.any():
+            continue
+        if stack:
+            thetas = kinematics.stack_tendons_to_configs(history[key][seen], g).theta
+        else:
+            thetas = kinematics.tendons_to_config(history[key][seen], g).theta[:, None]
+        for k in range(thetas.shape[-1]):
             theta = np.full(len(t), np.nan)
-            theta[seen] = kinematics.tendons_to_config(history[key][seen], g).theta
-            ax_c.plot(t, np.degrees(theta), ls, color=colour, label=label)
+            theta[seen] = thetas[:, k]
+            name = f"{label}, module {k + 1}" if stack else label
+            ax_c.plot(t, np.degrees(theta), ls, color=colour, label=name, lw=widths[k % 3])
     ax_c.set(xlabel="time [s]", ylabel="θ [deg]", title="bending angle")
     ax_c.legend(fontsize=8)
     return fig
@@ -249,8 +338,12 @@ class LiveLab:
     ----------
     rig : origami_lab.rig.Rig, optional
         An open rig to use; else :meth:`connect` one.
-    geometry : ManipulatorGeometry, optional
-        Default ``ManipulatorGeometry()``; the number of tendons follows from it.
+    geometry : ManipulatorGeometry or StackGeometry, optional
+        Default ``ManipulatorGeometry()``; the number of tendons follows from it. A
+        :class:`~origami_lab.geometry.StackGeometry` makes the lab a stack's
+        (``mock://?modules=N``): its tendons module by module, a bend per module
+        (:meth:`set_config` with one θ, φ, ΔL per module) and tip targets by the stack's
+        inverse kinematics (:meth:`set_tip`).
     maps : TendonMaps, optional
         The rig's calibration (notebook 03, :meth:`TendonMaps.load`). Default: the mock's,
         :func:`mock_calibration`. A real board needs its own.
@@ -282,6 +375,9 @@ class LiveLab:
     ----------
     n_tendons : int
         Tendons (and motors), from the geometry.
+    stack : StackGeometry
+        The geometry as a stack (one module for a ``ManipulatorGeometry``).
+    n_modules : int
     rig : Rig or None
     streaming : bool
     target : ndarray (n_tendons,) or None
@@ -320,7 +416,11 @@ class LiveLab:
         if estimator is None:
             g = ManipulatorGeometry() if geometry is None else geometry
             self.default_maps = maps is None
-            maps = mock_calibration(tendons=g.n_tendons) if maps is None else maps
+            if maps is None:
+                if isinstance(g, StackGeometry):
+                    maps = mock_calibration(modules=g.n_modules)
+                else:
+                    maps = mock_calibration(tendons=g.n_tendons)
             if chain is None:
                 from origami_lab.bridge import paper_chain
 
@@ -338,6 +438,9 @@ class LiveLab:
         self.estimator = estimator
         self.geometry = estimator.geometry
         self.n_tendons = self.geometry.n_tendons
+        self.stack = kinematics.as_stack(self.geometry)
+        self.n_modules = self.stack.n_modules
+        self.last_ik: kinematics.IKResult | None = None
         self.controller = experiments.TendonController() if controller is None else controller
         self.rate_hz = estimator.fs_hz
         self.connect_timeout = float(connect_timeout)
@@ -406,10 +509,15 @@ class LiveLab:
         n = getattr(rig, "n_channels", self.n_tendons)
         if n != self.n_tendons:
             rig.close()
+            fix = (
+                f"geometry=StackGeometry.uniform({n // 3}) and maps for its {n} tendons"
+                if n % 3 == 0 and n > 3
+                else f"geometry=ManipulatorGeometry(tendon_angles=even_tendon_angles({n})) "
+                f"and maps for {n} tendons"
+            )
             self.say(
                 f"Could not use {rig.port}: the board has {n} channels but the geometry "
-                f"{self.n_tendons} tendons; pass geometry=ManipulatorGeometry("
-                f"tendon_angles=even_tendon_angles({n})) and maps for {n} tendons",
+                f"{self.n_tendons} tendons; pass {fix}",
                 "error",
             )
             self._changed()
@@ -530,14 +638,21 @@ class LiveLab:
             Not ``n_tendons`` lengths, or one outside the travel; the target is unchanged.
         """
         lengths = np.asarray(lengths, dtype=float)
-        g = self.geometry
+        lo, hi = self.stack.min_tendon_lengths, self.stack.rest_lengths
         if (
             lengths.shape != (self.n_tendons,)
-            or ((lengths < g.min_tendon_length - 1e-9) | (lengths > g.rest_length + 1e-9)).any()
+            or ((lengths < lo - 1e-9) | (lengths > hi + 1e-9)).any()
         ):
+            if self.n_modules == 1:
+                where = f"in [{lo[0]:.5f}, {hi[0]:.5f}] m"
+            else:
+                where = (
+                    "each in its travel "
+                    + ", ".join(f"[{a:.5f}, {b:.5f}]" for a, b in zip(lo, hi, strict=True))
+                    + " m"
+                )
             raise ValueError(
-                f"target needs {self.n_tendons} tendon lengths in [{g.min_tendon_length:.5f}, "
-                f"{g.rest_length:.5f}] m, got {lengths!r}"
+                f"target needs {self.n_tendons} tendon lengths {where}, got {lengths!r}"
             )
         with self.lock:
             self.target = lengths
@@ -549,9 +664,14 @@ class LiveLab:
             mm = ", ".join(f"{x * 1e3:.1f}" for x in lengths)
             self.say(f"Target l = ({mm}) mm.", "ok")
 
-    def why_not(self, theta: float, phi: float, delta_L: float) -> str | None:
-        """Why (θ, φ [rad], ΔL [m]) is out of reach, in words; None when it is reachable."""
-        return out_of_reach(theta, phi, delta_L, self.geometry)
+    def why_not(self, theta, phi, delta_L) -> str | None:
+        """Why (θ, φ [rad], ΔL [m]) is out of reach, in words; None when it is reachable.
+
+        For a stack, one of each per module (base first) or one for all
+        (:func:`stack_out_of_reach`)."""
+        if isinstance(self.geometry, ManipulatorGeometry):
+            return out_of_reach(theta, phi, delta_L, self.geometry)
+        return stack_out_of_reach(theta, phi, delta_L, self.stack)
 
     def reachable(self, theta: float, phi: float, delta_L: float) -> bool:
         """True when every tendon stays in its travel at (θ, φ [rad], ΔL [m])."""
@@ -561,14 +681,21 @@ class LiveLab:
         """Tendon lengths [m] (n_tendons,) of (θ, φ [rad], ΔL [m]) by inverse kinematics,
         within the travel (a reachable configuration's rounding clipped)."""
         g = self.geometry
-        cfg = kinematics.Config(g.rest_length + delta_L, phi, theta)
-        return np.clip(kinematics.config_to_tendons(cfg, g), g.min_tendon_length, g.rest_length)
+        if isinstance(g, ManipulatorGeometry):
+            cfg = kinematics.Config(g.rest_length + delta_L, phi, theta)
+            lengths = kinematics.config_to_tendons(cfg, g)
+        else:
+            cfgs = module_configs(theta, phi, delta_L, self.stack)
+            lengths = kinematics.stack_config_to_tendons(cfgs, self.stack)
+        return np.clip(lengths, self.stack.min_tendon_lengths, self.stack.rest_lengths)
 
-    def set_config(self, theta: float, phi: float, delta_L: float) -> bool:
+    def set_config(self, theta, phi, delta_L) -> bool:
         """Target the configuration (θ [rad], φ [rad], ΔL [m]) through inverse kinematics.
 
+        For a stack, one θ, φ, ΔL per module (base first), or one for all.
         Returns False, leaves the target as it was and says why in :attr:`message` when
-        a tendon would leave its travel [rest − stroke, rest].
+        a tendon would leave its travel [rest − stroke, rest] (or, in a stack, a module
+        its own).
         """
         reason = self.why_not(theta, phi, delta_L)
         if reason is not None:
@@ -576,6 +703,40 @@ class LiveLab:
             return False
         self.set_target(self.lengths_for(theta, phi, delta_L))
         return True
+
+    def set_tip(self, tip) -> bool:
+        """Target a tip position [m] (3,), base frame, by the stack's inverse kinematics.
+
+        One module: the closed form; a stack: damped least squares under the tendons'
+        travel, from the current target's configuration (so the stack moves the least)
+        (:func:`~origami_lab.kinematics.inverse_kinematics`; its result is kept in
+        :attr:`last_ik`). Returns False, leaves the target as it was and gives the
+        reason in words (the nearest reachable tip, the limits in the way) in
+        :attr:`message` when the tip is out of reach.
+        """
+        tip = np.asarray(tip, dtype=float)
+        initial = None
+        if self.target is not None and self.n_modules > 1:
+            initial = kinematics.stack_tendons_to_configs(self.target, self.stack)
+        try:
+            result = kinematics.inverse_kinematics(tip, self.geometry, initial=initial)
+        except ValueError as e:
+            self.say(f"No tip target: {e}", "error")
+            return False
+        self.last_ik = result
+        if not result.reachable:
+            self.say(f"{result.reason}. Nothing sent.", "error")
+            return False
+        lengths = np.clip(result.lengths, self.stack.min_tendon_lengths, self.stack.rest_lengths)
+        self.set_target(lengths)
+        return True
+
+    def target_configs(self) -> kinematics.Config | None:
+        """The target's configuration per module (fields (n_modules,), solved base up), or
+        None without a target."""
+        if self.target is None:
+            return None
+        return kinematics.stack_tendons_to_configs(self.target, self.stack)
 
     # ----------------------------------------------------------------------- the loop
 

@@ -52,7 +52,7 @@ import numpy as np
 
 from origami_lab import experiments, kinematics
 from origami_lab.calibration import TendonMaps
-from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.live_lab import LiveLab, RateLimiter, mock_calibration, reach_interval
 from origami_lab.reconstruction import Estimator
 from origami_lab.rig import list_ports
@@ -97,9 +97,13 @@ class LabPanel:
         ``False`` shows none.
     url : str
         The rig the chooser starts on: ``mock://…`` or a port (``/dev/ttyACM0``, ``COM3``).
-    geometry : ManipulatorGeometry, optional
+    geometry : ManipulatorGeometry or StackGeometry, optional
         Default ``ManipulatorGeometry()``; the slider ranges follow its rest length and
-        stroke, the number of tendon sliders its tendons.
+        stroke, the number of tendon sliders its tendons. A stack
+        (``geometry=StackGeometry.uniform(2)`` with ``url="mock://?modules=2"``) gets a
+        θ, φ, ΔL slider per module, and the 3D view draws the stack
+        (:class:`~origami_lab.viewer.StackViewer`). Every panel has a *tip (IK)* tab:
+        x, y, z of a tip target, solved by the (stack's) inverse kinematics.
     maps : TendonMaps, optional
         The rig's calibration (notebook 03, :meth:`TendonMaps.load`). Default: the mock's,
         :func:`mock_calibration`. A real board needs its own.
@@ -187,9 +191,14 @@ class LabPanel:
 
         self._own_viewer = viewer is None
         if viewer is None:
-            from origami_lab.viewer import ManipulatorViewer
+            if isinstance(self.geometry, StackGeometry):
+                from origami_lab.viewer.stack import StackViewer
 
-            viewer = ManipulatorViewer(self.geometry)
+                viewer = StackViewer(self.geometry)
+            else:
+                from origami_lab.viewer import ManipulatorViewer
+
+                viewer = ManipulatorViewer(self.geometry)
         self.viewer = viewer or None
         # the live plot goes through the 3D view's server, or a server of its own
         self._own_plot_server = self.viewer is None
@@ -217,6 +226,8 @@ class LabPanel:
     message = property(lambda self: self.lab.message, doc="The status line's text.")
     n_steps = property(lambda self: self.lab.n_steps, doc="Ticks that read samples.")
     n_tendons = property(lambda self: self.lab.n_tendons, doc="Tendons, from the geometry.")
+    n_modules = property(lambda self: self.lab.n_modules, doc="Modules, from the geometry.")
+    stack = property(lambda self: self.lab.stack, doc="The geometry as a stack.")
     geometry = property(lambda self: self.lab.geometry, doc="The manipulator's geometry.")
     estimator = property(lambda self: self.lab.estimator, doc="Counts → shape.")
     controller = property(lambda self: self.lab.controller, doc="Estimate, target → duties.")
@@ -230,8 +241,8 @@ class LabPanel:
     def _build_widgets(self, url: str, record_path: str) -> None:
         import ipywidgets as w
 
-        g = self.geometry
-        lo_mm, hi_mm = g.min_tendon_length * 1e3, g.rest_length * 1e3
+        st = self.stack
+        lo_mm, hi_mm = st.min_tendon_lengths * 1e3, st.rest_lengths * 1e3
         self.url_box = w.Combobox(
             value=url,
             options=self._url_options(url),
@@ -259,25 +270,46 @@ class LabPanel:
         }
         self.tendon_sliders = [
             w.FloatSlider(
-                value=hi_mm,
-                min=lo_mm,
-                max=hi_mm,
+                value=hi_mm[i],
+                min=lo_mm[i],
+                max=hi_mm[i],
                 step=0.1,
                 description=f"tendon {i + 1} [mm]",
                 **slider,
             )
             for i in range(self.n_tendons)
         ]
-        self.config_sliders = {
-            "theta": w.FloatSlider(
-                value=0.0, min=0.0, max=45.0, step=0.5, description="θ [deg]", **slider
-            ),
-            "phi": w.FloatSlider(
-                value=90.0, min=-180.0, max=180.0, step=1.0, description="φ [deg]", **slider
-            ),
-            "delta_L": w.FloatSlider(
-                value=0.0, min=-g.stroke * 1e3, max=0.0, step=0.5, description="ΔL [mm]", **slider
-            ),
+        many = self.n_modules > 1
+
+        def module_sliders(k: int, m: ManipulatorGeometry) -> dict:
+            tag = f"{k + 1}" if many else ""
+            return {
+                "theta": w.FloatSlider(
+                    value=0.0, min=0.0, max=45.0, step=0.5, description=f"θ{tag} [deg]", **slider
+                ),
+                "phi": w.FloatSlider(
+                    value=90.0, min=-180.0, max=180.0, step=1.0, description=f"φ{tag} [deg]",
+                    **slider,
+                ),
+                "delta_L": w.FloatSlider(
+                    value=0.0, min=-m.stroke * 1e3, max=0.0, step=0.5,
+                    description=f"ΔL{tag} [mm]", **slider,
+                ),
+            }  # fmt: skip
+
+        self.module_sliders = [module_sliders(k, m) for k, m in enumerate(st.modules)]
+        """One dict of θ, φ, ΔL sliders per module, base first."""
+        self.config_sliders = self.module_sliders[0]  # the one module's, as before
+        reach = 0.6 * st.rest_height * 1e3
+        self.tip_sliders = {
+            a: w.FloatSlider(
+                value=v, min=lo, max=hi, step=0.5, description=f"tip {a} [mm]", **slider
+            )
+            for a, v, lo, hi in (
+                ("x", 0.0, -reach, reach),
+                ("y", 0.0, -reach, reach),
+                ("z", st.rest_height * 1e3, 0.4 * st.rest_height * 1e3, st.rest_height * 1e3),
+            )
         }
         self.usb_box = w.VBox([])  # the Connect USB board page, when the chooser says so
         self.url_box.observe(lambda change: self._show_usb(change["new"]), names="value")
@@ -304,14 +336,27 @@ class LabPanel:
         self.record_button.observe(self._on_record_button, names="value")
         for s in self.tendon_sliders:
             s.observe(self._on_tendon_slider, names="value")
-        for s in self.config_sliders.values():
-            s.observe(self._on_config_slider, names="value")
+        for sliders in self.module_sliders:
+            for s in sliders.values():
+                s.observe(self._on_config_slider, names="value")
+        for s in self.tip_sliders.values():
+            s.observe(self._on_tip_slider, names="value")
 
+        config_box = [
+            w.VBox(([w.HTML(f"<b>module {k + 1}</b>")] if many else []) + list(sliders.values()))
+            for k, sliders in enumerate(self.module_sliders)
+        ]
         tabs = w.Tab(
-            children=[w.VBox(self.tendon_sliders), w.VBox(list(self.config_sliders.values()))]
+            children=[
+                w.VBox(self.tendon_sliders),
+                w.VBox(config_box),
+                w.VBox(list(self.tip_sliders.values())),
+            ]
         )
         tabs.set_title(0, "tendons")
-        tabs.set_title(1, "configuration (IK)")
+        tabs.set_title(1, "modules (IK)" if many else "configuration (IK)")
+        tabs.set_title(2, "tip (IK)")
+        self.tabs = tabs
         self.widget = w.VBox(
             [
                 w.HBox(
@@ -513,22 +558,61 @@ class LabPanel:
             return
         lengths = np.array([s.value for s in self.tendon_sliders]) * 1e-3
         self.set_target(lengths)
-        cfg = kinematics.tendons_to_config(lengths, self.geometry)
-        self._set_sliders(self.config_sliders["theta"], np.degrees(cfg.theta))
-        if cfg.theta > 1e-6:  # φ means nothing for a straight tube: leave it
-            self._set_sliders(self.config_sliders["phi"], np.degrees(cfg.phi))
-        self._set_sliders(self.config_sliders["delta_L"], (cfg.L - self.geometry.rest_length) * 1e3)
+        self._show_configs(lengths)
+        self._show_tip(lengths)
+
+    def _show_configs(self, lengths) -> None:
+        """Set the module sliders to the configuration of tendon lengths [m]."""
+        cfgs = kinematics.stack_tendons_to_configs(lengths, self.stack)
+        for k, (s, m) in enumerate(zip(self.module_sliders, self.stack.modules, strict=True)):
+            self._set_sliders(s["theta"], np.degrees(cfgs.theta[k]))
+            if cfgs.theta[k] > 1e-6:  # φ means nothing for a straight tube: leave it
+                self._set_sliders(s["phi"], np.degrees(cfgs.phi[k]))
+            self._set_sliders(s["delta_L"], (cfgs.L[k] - m.rest_length) * 1e3)
+
+    def _show_tip(self, lengths) -> None:
+        """Set the tip sliders to the tip of tendon lengths [m]."""
+        cfgs = kinematics.stack_tendons_to_configs(lengths, self.stack)
+        tip = kinematics.stack_tip_position(cfgs, self.stack) * 1e3
+        for a, x in zip("xyz", tip, strict=True):
+            self._set_sliders(self.tip_sliders[a], x)
 
     def _on_config_slider(self, change) -> None:
         if self._syncing or self._echo(change):
             return
-        s = self.config_sliders
-        self.set_config(
-            np.radians(s["theta"].value), np.radians(s["phi"].value), s["delta_L"].value * 1e-3
-        )
+        values = [
+            [f(s[key].value) for s in self.module_sliders]
+            for key, f in (
+                ("theta", np.radians),
+                ("phi", np.radians),
+                ("delta_L", lambda mm: mm * 1e-3),
+            )
+        ]
+        if self.n_modules == 1:
+            values = [v[0] for v in values]
+        self.set_config(*values)
 
-    def set_config(self, theta: float, phi: float, delta_L: float) -> bool:
-        """Target the configuration (θ [rad], φ [rad], ΔL [m]) through inverse kinematics.
+    def _on_tip_slider(self, change) -> None:
+        if self._syncing or self._echo(change):
+            return
+        self.set_tip(np.array([self.tip_sliders[a].value for a in "xyz"]) * 1e-3)
+
+    def set_tip(self, tip) -> bool:
+        """Target a tip position [m] (3,) by inverse kinematics
+        (:meth:`LiveLab.set_tip <origami_lab.live_lab.LiveLab.set_tip>`): False, the
+        target unchanged and the reason in :attr:`message` when it is out of reach."""
+        if not self.lab.set_tip(tip):
+            return False
+        for s, x in zip(self.tendon_sliders, self.target, strict=True):
+            self._set_sliders(s, x * 1e3)
+        self._show_configs(self.target)
+        for a, x in zip("xyz", np.asarray(tip, dtype=float) * 1e3, strict=True):
+            self._set_sliders(self.tip_sliders[a], x)
+        return True
+
+    def set_config(self, theta, phi, delta_L) -> bool:
+        """Target the configuration (θ [rad], φ [rad], ΔL [m]) through inverse kinematics;
+        for a stack, one of each per module (base first) or one for all.
 
         Returns False, leaves the target as it was and says why in :attr:`message` when
         a tendon would leave its travel [rest − stroke, rest]
@@ -538,13 +622,15 @@ class LabPanel:
             return False
         for s, x in zip(self.tendon_sliders, self.target, strict=True):
             self._set_sliders(s, x * 1e3)
-        s = self.config_sliders
+        n = self.n_modules
         for name, value in (
             ("theta", np.degrees(theta)),
             ("phi", np.degrees(phi)),
-            ("delta_L", delta_L * 1e3),
+            ("delta_L", np.asarray(delta_L) * 1e3),
         ):
-            self._set_sliders(s[name], value)
+            for s, v in zip(self.module_sliders, np.broadcast_to(value, (n,)), strict=True):
+                self._set_sliders(s[name], float(v))
+        self._show_tip(self.target)
         return True
 
     def _set_sliders(self, slider, value: float) -> None:
@@ -588,19 +674,19 @@ class LabPanel:
         from origami_lab.plots import TENDON_COLOURS
         from origami_lab.viewer.plot import plot_layout
 
-        g = self.geometry
+        st = self.stack
         return plot_layout(
             self.n_tendons,
             TENDON_COLOURS,
-            ylim_mm=(g.min_tendon_length * 1e3 - 2, g.rest_length * 1e3 + 2),
-            tip_half_width_mm=0.4 * g.rest_length * 1e3,  # the tip stays within ~45 mm
+            ylim_mm=(st.min_tendon_lengths.min() * 1e3 - 2, st.rest_lengths.max() * 1e3 + 2),
+            tip_half_width_mm=0.4 * st.rest_height * 1e3,  # one module's tip stays within ~45 mm
             window_s=self.plot_window,
         )
 
     def _draw(self, part, truth) -> None:
         if self.viewer is None:
             return
-        cfg = kinematics.Config(*(float(x[-1]) for x in part.config))
+        cfg = kinematics.Config(*(np.asarray(x[-1], dtype=float) for x in part.config))
         self.viewer.update(cfg, ghost=None if truth is None else truth.config)
 
     def _readouts_html(self, part, block, truth) -> str:
@@ -614,13 +700,15 @@ class LabPanel:
             for i in range(self.n_tendons)
         )
         true_head = "<th>true l [mm]</th>" if truth is not None else ""
-        L, phi, theta = (float(x[-1]) for x in part.config)
+        L, phi, theta = (np.atleast_1d(x[-1]) for x in part.config)
         tip = part.tip[-1] * 1e3
         lines = [
-            f"θ = {np.degrees(theta):.1f}°, φ = {np.degrees(phi):.0f}°, "
-            f"L = {L * 1e3:.1f} mm (ΔL = {(L - self.geometry.rest_length) * 1e3:+.1f} mm)",
-            f"tip = ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) mm",
+            (f"module {k + 1}: " if self.n_modules > 1 else "")
+            + f"θ = {np.degrees(theta[k]):.1f}°, φ = {np.degrees(phi[k]):.0f}°, "
+            f"L = {L[k] * 1e3:.1f} mm (ΔL = {(L[k] - m.rest_length) * 1e3:+.1f} mm)"
+            for k, m in enumerate(self.stack.modules)
         ]
+        lines.append(f"tip = ({tip[0]:.1f}, {tip[1]:.1f}, {tip[2]:.1f}) mm")
         if truth is not None:
             err = np.linalg.norm(part.tip[-1] - truth.tip) * 1e3
             lines.append(f"tip error vs the plant's truth: {err:.1f} mm")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from origami_lab import bridge, kinematics
-from origami_lab.geometry import ManipulatorGeometry, even_tendon_angles
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry, even_tendon_angles
 from origami_lab.live_lab import LiveLab, mock_calibration, out_of_reach, reach_interval
 
 G = ManipulatorGeometry()
@@ -203,3 +203,106 @@ def test_the_readout_chain_comes_from_the_boards_hello(make_lab):
     assert lab.estimator.chain == lab.rig.chain != bridge.paper_chain()
     run(lab, 1.0)  # at rest: the estimate reads the rest length through the amplifier
     np.testing.assert_allclose(lab.estimate.lengths[-1], G.rest_length, atol=1.5e-3)
+
+
+# ------------------------------------------------------------------ a stack (issue 14)
+
+S2 = StackGeometry.uniform(2)
+STACK_URL = "mock://?modules=2&seed={seed}&speed=max"
+
+
+@pytest.fixture(scope="module")
+def maps2():
+    return mock_calibration(modules=2)
+
+
+@pytest.fixture
+def make_stack_lab(maps2):
+    labs = []
+
+    def make(seed=1):
+        lab = LiveLab(geometry=S2, maps=maps2)
+        labs.append(lab)
+        assert lab.connect(STACK_URL.format(seed=seed)), lab.message
+        assert lab.start(), lab.message
+        return lab
+
+    yield make
+    for lab in labs:
+        lab.close()
+
+
+def test_the_control_step_drives_a_two_module_mock_to_a_bend_per_module(make_stack_lab):
+    lab = make_stack_lab(seed=2)
+    assert (lab.n_modules, lab.n_tendons) == (2, 6)
+    theta, phi = np.radians([15.0, 20.0]), np.radians([90.0, -90.0])  # an S: two ways
+    delta_L = np.array([-8e-3, -10e-3])
+    assert lab.set_config(theta, phi, delta_L), lab.message
+    # the target is the stack's routing: module 2's tendons span module 1 too
+    cfgs = kinematics.Config(np.array([m.rest_length for m in S2.modules]) + delta_L, phi, theta)
+    np.testing.assert_allclose(lab.target, kinematics.stack_config_to_tendons(cfgs, S2))
+    run(lab, 8.0)
+    np.testing.assert_allclose(lab.estimate.lengths[-1], lab.target, atol=1.5e-3)
+    truth = lab.rig.truth().config  # per module, never read by the loop
+    np.testing.assert_allclose(np.degrees(truth.theta), [15, 20], atol=2.5)
+    off = np.degrees(np.angle(np.exp(1j * (truth.phi - phi))))
+    np.testing.assert_allclose(off, 0, atol=6)
+    np.testing.assert_allclose(lab.target_configs().theta, theta, atol=1e-9)
+
+
+def test_a_stack_target_out_of_reach_names_the_tendon_and_the_module_below(make_stack_lab):
+    lab = make_stack_lab()
+    assert lab.set_config(0.0, 0.0, -5e-3)
+    before = lab.target.copy()
+    # module 1 bent as far as its own tendons allow, module 2 straight: module 2's tendon
+    # at 270° passes module 1 on the outside of its bend and would have to lengthen
+    theta = np.radians(20)
+    dl1 = reach_interval(theta, np.radians(90), S2.modules[0])[1]
+    reason = lab.why_not([theta, 0.0], [np.radians(90), 0.0], [dl1, 0.0])
+    assert reason.startswith("Out of reach: tendon 5 (module 2's, through module(s) 1)")
+    assert "longer than its rest length 304.2 mm" in reason and "at 270°" in reason
+    assert "shorten module 2 (ΔL)" in reason
+    assert not lab.set_config([theta, 0.0], [np.radians(90), 0.0], [dl1, 0.0])
+    assert lab.message == reason and lab.level == "error"
+    np.testing.assert_array_equal(lab.target, before)
+    # a module's own limit is told as that module's, its tendons numbered as the stack's
+    reason = lab.why_not([0.0, np.radians(30)], [0.0, np.radians(90)], [-5e-3, 0.0])
+    assert reason.startswith("Module 2: Out of reach: θ = 30.0°, φ = 90°")
+    assert "needs tendon 5 at" in reason or "needs tendon 6 at" in reason
+    with pytest.raises(ValueError, match="one θ, φ and ΔL per module"):
+        lab.why_not([0.1, 0.1, 0.1], 0.0, 0.0)
+
+
+def test_a_tip_target_through_the_stack_ik_moves_the_tip_or_says_why_not(make_stack_lab):
+    lab = make_stack_lab(seed=3)
+    target = np.array([0.02, 0.01, 0.27])
+    assert lab.set_tip(target), lab.message
+    assert lab.last_ik.reachable
+    run(lab, 8.0)
+    assert np.linalg.norm(lab.rig.truth().tip - target) < 8e-3  # sensing + PCC error
+    before = lab.target.copy()
+    assert not lab.set_tip([0.0, 0.0, 0.35])  # above the straight stack
+    assert lab.message.startswith("Out of reach: the nearest reachable tip is")
+    assert "a tendon only pulls" in lab.message and lab.message.endswith("Nothing sent.")
+    np.testing.assert_array_equal(lab.target, before)
+
+
+def test_a_stacked_board_on_a_one_module_geometry_names_the_stack_to_pass(maps):
+    with LiveLab(maps=maps) as lab:
+        assert not lab.connect(STACK_URL.format(seed=1))
+        assert "geometry=StackGeometry.uniform(2)" in lab.message
+
+
+def test_the_history_plot_draws_each_modules_bend(make_stack_lab):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from origami_lab.live_lab import plot_history
+
+    lab = make_stack_lab()
+    assert lab.set_config(np.radians([15.0, 20.0]), np.radians([90.0, -90.0]), [-8e-3, -10e-3])
+    run(lab, 1.0)
+    fig = plot_history(lab.history(), S2)
+    labels = [line.get_label() for line in fig.axes[1].lines]
+    assert "θ estimate, module 2" in labels and "θ target, module 1" in labels
+    matplotlib.pyplot.close(fig)

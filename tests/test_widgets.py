@@ -632,3 +632,60 @@ def test_a_four_tendon_panel_has_a_slider_and_a_readout_per_tendon():
         assert abs(panel.estimate.lengths[-1][3] - 0.135) < 1.5e-3  # the loop closed
         assert panel.readouts.value.count("<tr>") == 1 + 4
         assert panel.history()["lengths"].shape[1] == 4
+
+
+# ------------------------------------------------------------------ a stack (issue 14)
+
+
+def test_a_stack_panel_has_sliders_per_module_and_draws_the_stack():
+    from origami_lab.geometry import StackGeometry
+    from origami_lab.viewer.stack import StackViewer
+
+    s2 = StackGeometry.uniform(2)
+    maps2 = mock_calibration(modules=2)
+    url = "mock://?modules=2&seed=5&speed=max"
+    with LabPanel(url=url, geometry=s2, maps=maps2, readout_interval=0) as panel:
+        assert isinstance(panel.viewer, StackViewer)
+        assert panel.connect(), panel.message
+        panel.start_streaming(background=False)
+        assert len(panel.tendon_sliders) == 6 and len(panel.module_sliders) == 2
+        assert panel.tendon_sliders[4].max == pytest.approx(s2.rest_lengths[4] * 1e3)
+        assert [panel.tabs.get_title(i) for i in range(3)] == [
+            "tendons",
+            "modules (IK)",
+            "tip (IK)",
+        ]
+        # bend each module its own way, one slider at a time: an S
+        m1, m2 = panel.module_sliders
+        m1["delta_L"].value, m2["delta_L"].value = -8.0, -10.0
+        m1["phi"].value, m2["phi"].value = 90.0, -90.0
+        m1["theta"].value, m2["theta"].value = 15.0, 20.0
+        theta, phi = np.radians([15.0, 20.0]), np.radians([90.0, -90.0])
+        np.testing.assert_allclose(panel.target, panel.lab.lengths_for(theta, phi, [-8e-3, -0.01]))
+        np.testing.assert_allclose(  # the tendon and tip sliders follow
+            [s.value for s in panel.tendon_sliders], panel.target * 1e3, atol=0.05
+        )
+        cfgs = panel.lab.target_configs()
+        tip = kinematics.stack_tip_position(cfgs, s2) * 1e3
+        assert panel.tip_sliders["x"].value == pytest.approx(tip[0], abs=0.25)
+        run(panel, 8.0)
+        np.testing.assert_allclose(panel.estimate.lengths[-1], panel.target, atol=1.5e-3)
+        # the view draws the estimate's two modules; the truth bends the same two ways
+        assert panel.viewer.config.theta.shape == (2,)
+        top = panel.viewer.transform("/origami/tip")[:3, 3]
+        est = kinematics.Config(*(x[-1] for x in panel.estimate.config))
+        np.testing.assert_allclose(top, kinematics.stack_tip_position(est, s2), atol=1e-9)
+        truth = panel.rig.truth().config
+        assert np.all(np.abs(np.degrees(truth.theta) - [15, 20]) < 2.5)
+        assert "module 2: θ = " in panel.readouts.value
+        # a bend module 1 cannot take with module 2 straight is refused, in words
+        m2["theta"].value = 0.0  # module 2 straight, still shortened: reachable
+        before = panel.target.copy()
+        m2["delta_L"].value = 0.0
+        assert "Out of reach" in panel.message and "module 2" in panel.message
+        np.testing.assert_array_equal(panel.target, before)
+        # a tip target, and one out of reach
+        assert panel.set_tip([0.02, 0.01, 0.27]), panel.message
+        assert panel.tip_sliders["z"].value == pytest.approx(270.0)
+        panel.tip_sliders["z"].value = panel.tip_sliders["z"].max  # straight up, but bent
+        assert panel.message.startswith("Out of reach: the nearest reachable tip")
