@@ -423,6 +423,73 @@ def _target_itself(_e, _ctx):
     return _EX63_TARGET * 1e3
 
 
+_EX71_TIP = (0.015, 0.0, 0.135)  # notebook 07, exercise 1: a tip target [m], one module
+_EX72 = {"theta": (20.0, 0.0), "phi": (90.0, 0.0), "delta_L": (-0.008, -0.010), "tendon": 5}
+_EX73_MASS = 0.050  # notebook 07, exercise 3: the payload [kg]
+
+
+def _ik_theta(**_):
+    from origami_lab import kinematics
+
+    return float(np.degrees(kinematics.tip_to_config(np.array(_EX71_TIP)).theta))
+
+
+def _ex72_degrees_in_d_theta(e, _ctx):
+    """Module 1's d·θ·cos(β − φ) with θ in degrees (no tendon could be that long or short:
+    the library refuses the configuration, so the value is computed here)."""
+    from origami_lab.geometry import StackGeometry
+
+    stack = StackGeometry.uniform(2)
+    t = _EX72["tendon"] - 1
+    c = np.cos(stack.tendon_angles[t] - np.radians(_EX72["phi"][0]))
+    theta = _EX72["theta"][0]
+    return e - stack.modules[0].d * (theta - np.radians(theta)) * c * 1e3
+
+
+def _ex72_lengths(theta_deg, phi_deg, delta_l):
+    """The two-module stack's tendon lengths [mm] for θ, φ [deg] and ΔL [m] per module."""
+    from origami_lab import kinematics
+    from origami_lab.geometry import StackGeometry
+
+    stack = StackGeometry.uniform(2)
+    rest = np.array([m.rest_length for m in stack.modules])
+    cfgs = kinematics.Config(rest + np.asarray(delta_l), np.radians(phi_deg), np.radians(theta_deg))
+    return kinematics.stack_config_to_tendons(cfgs, stack) * 1e3
+
+
+def _stack_tendon(**_):
+    e = _EX72
+    return float(_ex72_lengths(e["theta"], e["phi"], e["delta_L"])[e["tendon"] - 1])
+
+
+def _own_module_only(_e, _ctx):
+    from origami_lab.geometry import StackGeometry
+
+    m2 = StackGeometry.uniform(2).modules[1]
+    return (m2.rest_length + _EX72["delta_L"][1]) * 1e3  # module 2's segment alone
+
+
+def _module_1_straight(_e, _ctx):
+    e = _EX72
+    return float(_ex72_lengths((0.0, 0.0), e["phi"], e["delta_L"])[e["tendon"] - 1])
+
+
+def _bent_the_other_way(_e, _ctx):
+    e = _EX72
+    phi = (e["phi"][0] + 180.0, e["phi"][1])
+    return float(_ex72_lengths(e["theta"], phi, e["delta_L"])[e["tendon"] - 1])
+
+
+def _payload_duty(**_):
+    from origami_lab import sensing
+    from origami_lab.geometry import ManipulatorGeometry
+    from origami_lab.rig.plant import MotorParams
+
+    g, motor = ManipulatorGeometry(), MotorParams()
+    per_kg = sensing.load_sensitivity(np.full(3, g.rest_length), g, (0.0, 0.0, 9.81))
+    return float(_EX73_MASS * per_kg[0] * motor.pulley_radius / motor.stall_torque)
+
+
 def _mistake(name: str, value, message: str) -> Mistake:
     return Mistake(name, value, message)
 
@@ -762,6 +829,94 @@ EXERCISES: dict[str, Exercise] = {
                     "a sign",
                     lambda _e, _c: (_EX63_TARGET + _EX63_BIAS) * 1e3,
                     "the estimate reads long, so the real tendon is shorter than the estimate.",
+                ),
+            ),
+        ),
+        Exercise(
+            "07.1",
+            "the bending angle θ that puts the tip at (15, 0, 135) mm",
+            "deg",
+            _ik_theta,
+            rtol=0.005,
+            hint="The tip lies on the chord of the arc; what angle does the chord make with z?",
+            mistakes=(
+                _mistake(
+                    "the chord's angle for the bend",
+                    lambda e, _c: e / 2,
+                    "atan(r/z) is the angle of the chord, and the chord of an arc turns by "
+                    "half the arc's angle: θ is twice it.",
+                ),
+                _mistake(
+                    "the angle from the horizontal",
+                    lambda e, _c: 2 * (90.0 - e / 2),
+                    "θ is measured from the straight tube, the z axis: atan2(r, z), not "
+                    "atan2(z, r).",
+                ),
+            ),
+        ),
+        Exercise(
+            "07.2",
+            "the length of tendon 5 in the bent stack",
+            "mm",
+            _stack_tendon,
+            rtol=0.0,
+            atol=0.1,
+            hint="Tendon 5 runs from the base: add its segment in each module it passes, "
+            "each at its own angle β = 270°.",
+            mistakes=(
+                _mistake(
+                    "its own module only",
+                    _own_module_only,
+                    "tendon 5 ends at module 2's top but starts at the base: it runs "
+                    "through module 1 too.",
+                ),
+                _mistake(
+                    "module 1 taken straight",
+                    _module_1_straight,
+                    "module 1's bend changes the length of every tendon that passes it, "
+                    "at that tendon's angle.",
+                ),
+                _mistake(
+                    "the inside of the bend for the outside",
+                    _bent_the_other_way,
+                    "at β = 270° the tendon is on the far side from φ = 90°: cos(β − φ) "
+                    "is negative there, so the bend lengthens it.",
+                ),
+                _mistake(
+                    "degrees for radians",
+                    _ex72_degrees_in_d_theta,
+                    "θ goes into d·θ in radians.",
+                ),
+            ),
+        ),
+        Exercise(
+            "07.3",
+            "the duty a 50 g payload costs each motor",
+            "",
+            _payload_duty,
+            rtol=0.03,
+            hint="Split the weight among the tendons, turn the tension into a torque on "
+            "the pulley, and compare it with the stall torque.",
+            mistakes=(
+                _mistake(
+                    "the whole weight on one tendon",
+                    lambda e, _c: 3 * e,
+                    "the straight tube shares the weight among its three tendons.",
+                ),
+                _mistake(
+                    "grams for kilograms",
+                    lambda e, _c: 1e3 * e,
+                    "the mass goes in in kg.",
+                ),
+                _mistake(
+                    "the mass for the weight",
+                    lambda e, _c: e / 9.81,
+                    "a tension is a force: the weight is m·g.",
+                ),
+                _mistake(
+                    "the diameter for the radius",
+                    lambda e, _c: 2 * e,
+                    "the torque is the tension times the pulley's radius.",
                 ),
             ),
         ),

@@ -9,6 +9,7 @@ from origami_lab import bridge, calibration, thread
 from origami_lab.exercises import EXERCISES, check, compare
 from origami_lab.experiments import TendonController
 from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.rig.plant import MotorParams
 
 # -- compare: the generic comparison -----------------------------------------------------
 
@@ -143,6 +144,11 @@ def _by_hand(ex_id, ctx):
         "06.1": g.d * np.radians(30) * np.cos(np.radians(120)) * 1e3,
         "06.2": 40 * 0.010 + 0.08,
         "06.3": 137.0,
+        "07.1": np.degrees(2 * np.arctan2(15.0, 135.0)),
+        # module 1's segment at β = 270°, on the outside of its bend toward 90°, and module 2's
+        "07.2": (g.rest_length - 0.008 + g.d * np.radians(20)) * 1e3
+        + (g.rest_length - 0.010) * 1e3,
+        "07.3": 0.050 * 9.81 / 3 * MotorParams().pulley_radius / MotorParams().stall_torque,
     }[ex_id]
 
 
@@ -190,6 +196,17 @@ def test_each_exercise_accepts_the_right_answer_and_refuses_a_wrong_one(ex_id):
         ("06.2", 0.40, "the deadband left out"),
         ("06.3", 140.0, "the target"),
         ("06.3", 143.0, "a sign"),
+        ("07.1", 6.34, "the chord's angle for the bend"),
+        ("07.1", np.radians(12.68), "radians for degrees"),
+        ("07.1", 167.32, "the angle from the horizontal"),
+        ("07.2", 142.12, "its own module only"),
+        ("07.2", 286.24, "module 1 taken straight"),
+        ("07.2", 274.12, "the inside of the bend for the outside"),
+        ("07.2", 980.9, "degrees for radians"),
+        ("07.3", 0.006, "the whole weight on one tendon"),
+        ("07.3", 2.0, "grams for kilograms"),
+        ("07.3", 0.000204, "the mass for the weight"),
+        ("07.3", 0.004, "the diameter for the radius"),
     ],
 )
 def test_each_exercise_names_its_common_mistakes(ex_id, answer, mistake):
