@@ -183,7 +183,7 @@ def stack_out_of_reach(theta, phi, delta_L, stack: StackGeometry):
             first=first,
         )  # fmt: skip
         if reason is not None:
-            return f"Module {k + 1}: {reason}"
+            return f"Module {k + 1}, its own tendons' segments in it: {reason}"
         first += m.n_tendons
     lengths = kinematics.stack_config_to_tendons(cfgs, stack)
     lo, hi = stack.min_tendon_lengths, stack.rest_lengths

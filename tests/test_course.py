@@ -26,6 +26,16 @@ ASSIGNMENT = "labs"
 WRONG_NOTEBOOK = "02_bridge_design"
 WRONG_CELL = "ex02_2"  # the power in the thread …
 WRONG_ANSWER = "answer = 2.5  # the whole bridge's power"  # … answered per bridge
+# One wrong answer in each of these labs: (notebook, grade cell, its new source, the mistake
+# the check must name).
+WRONG = {
+    WRONG_NOTEBOOK: (WRONG_CELL, f"# your value in W\n{WRONG_ANSWER}", "a power per bridge"),
+    "07_control_and_stacking": (
+        "ex07_1",  # θ of a tip target …
+        "# θ [deg]\nanswer = 2 * np.arctan2(15.0, 135.0)  # … left in radians",
+        "radians for degrees",
+    ),
+}
 
 
 def _grade_cells(nb):
@@ -88,11 +98,14 @@ def graded(tmp_path_factory):
 
     submit("instructor", source)
     submit("untouched", root / "release" / ASSIGNMENT)
-    wrong = submit("one_wrong", source, names={WRONG_NOTEBOOK})
-    nb = nbformat.read(wrong / f"{WRONG_NOTEBOOK}.ipynb", as_version=4)
-    (cell,) = [c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == WRONG_CELL]
-    cell.source = f"# your value in W\n{WRONG_ANSWER}"
-    nbformat.write(nb, wrong / f"{WRONG_NOTEBOOK}.ipynb")
+    wrong = submit("one_wrong", source, names=set(WRONG))
+    for name, (grade_id, answer, _) in WRONG.items():
+        nb = nbformat.read(wrong / f"{name}.ipynb", as_version=4)
+        (cell,) = [
+            c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id
+        ]
+        cell.source = answer
+        nbformat.write(nb, wrong / f"{name}.ipynb")
     _nbgrader(root, "autograde", ASSIGNMENT)
 
     from nbgrader.api import Gradebook
@@ -143,22 +156,24 @@ def test_autograde_gives_the_source_full_marks_and_the_untouched_version_zero(gr
 
 
 @pytest.mark.slow
-def test_one_wrong_answer_costs_exactly_its_points_and_names_the_mistake(graded):
+@pytest.mark.parametrize("name", list(WRONG))
+def test_one_wrong_answer_costs_exactly_its_points_and_names_the_mistake(graded, name):
     root, scores = graded
-    nb = nbformat.read(ROOT / "notebooks" / f"{WRONG_NOTEBOOK}.ipynb", as_version=4)
+    grade_id, _, mistake = WRONG[name]
+    nb = nbformat.read(ROOT / "notebooks" / f"{name}.ipynb", as_version=4)
     (check_cell,) = [
-        c for c in _grade_cells(nb) if c.metadata["nbgrader"]["grade_id"] == WRONG_CELL + "_check"
+        c for c in _grade_cells(nb) if c.metadata["nbgrader"]["grade_id"] == grade_id + "_check"
     ]
     points = check_cell.metadata["nbgrader"]["points"]
-    total = _points(WRONG_NOTEBOOK)
-    assert scores["one_wrong", WRONG_NOTEBOOK] == (total - points, total)
+    total = _points(name)
+    assert scores["one_wrong", name] == (total - points, total)
     graded_nb = nbformat.read(
-        root / "autograded" / "one_wrong" / ASSIGNMENT / f"{WRONG_NOTEBOOK}.ipynb", as_version=4
+        root / "autograded" / "one_wrong" / ASSIGNMENT / f"{name}.ipynb", as_version=4
     )
     (cell,) = [
         c
         for c in graded_nb.cells
-        if c.metadata.get("nbgrader", {}).get("grade_id") == WRONG_CELL + "_check"
+        if c.metadata.get("nbgrader", {}).get("grade_id") == grade_id + "_check"
     ]
     errors = [o for o in cell.outputs if o.output_type == "error"]
-    assert errors and "a power per bridge" in errors[0].evalue
+    assert errors and mistake in errors[0].evalue

@@ -267,7 +267,7 @@ def test_a_stack_target_out_of_reach_names_the_tendon_and_the_module_below(make_
     np.testing.assert_array_equal(lab.target, before)
     # a module's own limit is told as that module's, its tendons numbered as the stack's
     reason = lab.why_not([0.0, np.radians(30)], [0.0, np.radians(90)], [-5e-3, 0.0])
-    assert reason.startswith("Module 2: Out of reach: θ = 30.0°, φ = 90°")
+    assert reason.startswith("Module 2, its own tendons' segments in it: Out of reach: θ = 30.0°")
     assert "needs tendon 5 at" in reason or "needs tendon 6 at" in reason
     with pytest.raises(ValueError, match="one θ, φ and ΔL per module"):
         lab.why_not([0.1, 0.1, 0.1], 0.0, 0.0)
