@@ -82,6 +82,12 @@ def chooser_url(entry: str) -> str:
     return entry.strip().split(" (", 1)[0].strip()
 
 
+ECHO_MEMORY = 4
+"""Values the panel set on a slider that a browser may still echo back (see ``_echo``)."""
+ECHO_WINDOW_S = 120.0
+"""[s] How long after the panel set a slider's value its echo is still expected (a cell
+that blocks the kernel delays it)."""
+
 _COLOURS = {"info": "#1f2328", "ok": "#1a7f37", "warn": "#9a6700", "error": "#cf222e"}
 
 
@@ -186,7 +192,8 @@ class LabPanel:
         self._halt = threading.Event()
         self._thread: threading.Thread | None = None
         self._syncing = False
-        self._sent: dict[int, float] = {}  # id(slider) → value the panel last set on it
+        # id(slider) → [(value, monotonic time)] the panel set on it, not yet echoed
+        self._sent: dict[int, list[tuple[float, float]]] = {}
         self._last_readout = -np.inf
 
         self._own_viewer = viewer is None
@@ -300,15 +307,20 @@ class LabPanel:
         self.module_sliders = [module_sliders(k, m) for k, m in enumerate(st.modules)]
         """One dict of θ, φ, ΔL sliders per module, base first."""
         self.config_sliders = self.module_sliders[0]  # the one module's, as before
-        reach = 0.6 * st.rest_height * 1e3
+        # Each start value sits on its slider's grid of steps from its min (x, y: 0; z: the
+        # rest height, the max): a browser snaps an off-grid value and sends it back, and
+        # that echo can arrive after a cell has moved the slider, as a command.
+        step = 0.5
+        reach = step * np.ceil(0.6 * st.rest_height * 1e3 / step)
+        top = st.rest_height * 1e3
         self.tip_sliders = {
             a: w.FloatSlider(
-                value=v, min=lo, max=hi, step=0.5, description=f"tip {a} [mm]", **slider
+                value=v, min=lo, max=hi, step=step, description=f"tip {a} [mm]", **slider
             )
             for a, v, lo, hi in (
                 ("x", 0.0, -reach, reach),
                 ("y", 0.0, -reach, reach),
-                ("z", st.rest_height * 1e3, 0.4 * st.rest_height * 1e3, st.rest_height * 1e3),
+                ("z", top, top - reach, top),
             )
         }
         self.usb_box = w.VBox([])  # the Connect USB board page, when the chooser says so
@@ -341,6 +353,8 @@ class LabPanel:
                 s.observe(self._on_config_slider, names="value")
         for s in self.tip_sliders.values():
             s.observe(self._on_tip_slider, names="value")
+        for s in self._all_sliders():
+            self._remember_sent(s, s.value)  # a browser may echo the start value, snapped
 
         config_box = [
             w.VBox(([w.HTML(f"<b>module {k + 1}</b>")] if many else []) + list(sliders.values()))
@@ -379,6 +393,11 @@ class LabPanel:
             ]
         )
         self._update_buttons()
+
+    def _all_sliders(self) -> list:
+        """Every slider of the panel: tendons, modules, tip."""
+        per_module = [s for sliders in self.module_sliders for s in sliders.values()]
+        return [*self.tendon_sliders, *per_module, *self.tip_sliders.values()]
 
     def _show_usb(self, entry: str) -> None:
         """Show the bridge page's Connect USB board button while webserial:// is chosen."""
@@ -548,10 +567,21 @@ class LabPanel:
 
         The slider in the browser snaps a value it is sent to its step and may send the
         snapped value back; taken as a new command it would move the target by up to half
-        a step and bounce between the two kinds of sliders.
+        a step and bounce between the two kinds of sliders. An echo can come late: a
+        slider drawn by one cell reports its start value only once the kernel is free,
+        after the next cell has moved it (the tip sliders of a stack, moved by a scripted
+        run, then fought the other sliders). So a change within half a step of any of the
+        last :data:`ECHO_MEMORY` values the panel set in the last :data:`ECHO_WINDOW_S`
+        (the start value included) is an echo, and uses that value and the older ones up.
         """
-        sent = self._sent.pop(id(change["owner"]), None)
-        return sent is not None and abs(change["new"] - sent) <= 0.5 * change["owner"].step + 1e-9
+        slider, now = change["owner"], time.monotonic()
+        sent = [(v, t) for v, t in self._sent.get(id(slider), []) if now - t < ECHO_WINDOW_S]
+        for i in range(len(sent) - 1, -1, -1):
+            if abs(change["new"] - sent[i][0]) <= 0.5 * slider.step + 1e-9:
+                self._sent[id(slider)] = sent[i + 1 :]  # that one and every older one echoed
+                return True
+        self._sent[id(slider)] = sent
+        return False
 
     def _on_tendon_slider(self, change) -> None:
         if self._syncing or self._echo(change):
@@ -640,7 +670,12 @@ class LabPanel:
             slider.value = value
         finally:
             self._syncing = False
-        self._sent[id(slider)] = value
+        self._remember_sent(slider, value)
+
+    def _remember_sent(self, slider, value: float) -> None:
+        sent = self._sent.setdefault(id(slider), [])
+        sent.append((float(value), time.monotonic()))
+        del sent[:-ECHO_MEMORY]
 
     # ---------------------------------------------------------------- the loop
 

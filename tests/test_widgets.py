@@ -607,6 +607,19 @@ def test_browser_echoes_of_snapped_values_leave_the_target_alone(make_panel):
     assert panel.target[1] != pytest.approx(0.137)
 
 
+def test_a_late_echo_of_a_start_value_leaves_the_target_alone(make_panel):
+    """A browser reports a slider's start value once the kernel is free: after the next
+    cell moved the slider. Taken as a command, the tip slider's 0 set a new tip target."""
+    panel = make_panel(stream=False)
+    assert panel.set_config(np.radians(20), np.radians(90), -0.015)
+    target = panel.target.copy()
+    panel.tip_sliders["y"].value = 2.8e-14  # the start value 0, as the browser computes it
+    panel.tendon_sliders[0].value = panel.tendon_sliders[0].max  # its start value, late
+    np.testing.assert_array_equal(panel.target, target)
+    panel.tip_sliders["y"].value = 20.0  # a real move, by the student
+    assert panel.lab.last_ik is not None and panel.lab.last_ik.target[1] == pytest.approx(0.02)
+
+
 def test_an_estimator_at_a_fractional_rate_is_refused(maps):
     from origami_lab import bridge
     from origami_lab.reconstruction import Estimator
