@@ -308,8 +308,8 @@ class LabPanel:
         """One dict of θ, φ, ΔL sliders per module, base first."""
         self.config_sliders = self.module_sliders[0]  # the one module's, as before
         # Each start value sits on its slider's grid of steps from its min (x, y: 0; z: the
-        # rest height, the max): a browser snaps an off-grid value and sends it back, and
-        # that echo can arrive after a cell has moved the slider, as a command.
+        # rest height, the max), so the browser's snap only rounds it; the value it sends
+        # back (late, too) is an echo (_echo), not a command.
         step = 0.5
         reach = step * np.ceil(0.6 * st.rest_height * 1e3 / step)
         top = st.rest_height * 1e3
