@@ -27,8 +27,14 @@ from origami_lab import kinematics
 from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.kinematics import tendon_paths
 
-TENDON_COLOURS = ("tab:red", "tab:green", "tab:blue", "tab:purple", "tab:brown", "tab:olive")
-"""The tendons' colours in every figure (and in the live plot), tendon 1 first."""
+TENDON_COLOURS = (
+    "tab:red", "tab:green", "tab:blue",  # module 1 (the paper's three)
+    "tab:orange", "tab:purple", "tab:cyan",  # module 2 of a stack
+    "tab:brown", "tab:pink", "tab:olive",  # module 3
+)  # fmt: skip
+"""The tendons' colours in every figure, in the live plot and in the 3D view
+(:data:`origami_lab.viewer.stack.STACK_TENDON_COLORS` holds the same as hex), tendon 1
+first."""
 
 
 def tendon_colour(i: int) -> str:

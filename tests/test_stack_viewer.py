@@ -185,3 +185,17 @@ def test_a_two_module_stack_in_the_browser_bent_two_ways(tmp_path):
         out = Path(os.environ[SCREENSHOT_DIR])
         out.mkdir(parents=True, exist_ok=True)
         shutil.copy(shot, out / shot.name)
+
+
+def test_the_3d_view_draws_each_tendon_in_its_colour_in_the_figures():
+    """One palette: tendon k is the same colour in the viewer, the plots and the live plot."""
+    from matplotlib.colors import to_hex
+
+    from origami_lab.plots import TENDON_COLOURS
+    from origami_lab.viewer.plot import css_colour
+    from origami_lab.viewer.scene import ViewerStyle
+
+    hexes = [f"#{c:06x}" for c in STACK_TENDON_COLORS]
+    assert hexes == [to_hex(c) for c in TENDON_COLOURS]
+    assert hexes == [css_colour(c) for c in TENDON_COLOURS]
+    assert ViewerStyle().tendon_colors == STACK_TENDON_COLORS[:3]
