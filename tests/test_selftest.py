@@ -314,3 +314,34 @@ def test_a_rig_that_goes_away_midway_ends_with_a_failed_link_check():
     assert (last.item, last.code, last.ok) == ("link", "lost", False)
     assert "stopped answering during the motors step" in last.verdict
     assert report.checks[1].code == "ok"  # what was found before stays
+
+
+@pytest.mark.parametrize("modules", [2, 3])
+def test_a_healthy_stack_passes_clean(modules):
+    """A stack's upper tendons span the modules below and read more than 10.5 Ω: their
+    channels are held to the stack's range, and pass (review r1 found them failed)."""
+    report = rig.self_test(f"{MOCK}&modules={modules}", progress=False)
+    assert report.ok, report.table()
+    assert all(c.ok is True for c in report.checks), report.table()
+    assert len(report.checks) == 1 + 4 * 3 * modules
+
+
+def test_a_short_across_modules_is_told_on_a_stack():
+    """Threads 2 (module 1) and 5 (module 2, 50 % longer) touching: channel 2 reads the
+    two in parallel, out of its range, and motor 2's pull moves channel 5 too, which
+    names the pair. (Channel 5, also off its range, is left out of the motor checks.)"""
+    report = rig.self_test(f"{MOCK}&modules=2&fault=short:2-5", progress=False)
+    failed = report.failed()
+    assert failed[("motors", "motor 2")] == "crosstalk", report.table()
+    assert set(failed) <= {("motors", "motor 2"), ("resistance", "channel 2")}, report.table()
+    words = next(c.verdict for c in report.checks if c.item == "motor 2")
+    assert "threads 2 and 5 touch" in words
+
+
+def test_a_healthy_two_module_stack_on_the_mega_firmware_passes_clean(sim_built):
+    """The Mega build and its two-module plant: six channels, each in its own range."""
+    from origami_lab.rig import sim
+
+    sim.build(115200, board="mega")
+    report = rig.self_test("sim://?board=mega&speed=max&seed=3", progress=False)
+    assert report.ok, report.table()

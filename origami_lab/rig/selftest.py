@@ -94,6 +94,31 @@ THREAD_RANGE_OHM = (
     max(r[1] for r in thread.PAPER_TENDON_RANGES),
 )
 """The kit's threads over their working range [Ω] (the paper's 9.5–10.5 Ω, Sec. III-B)."""
+
+
+def thread_range_ohm(channel: int, n_channels: int) -> tuple[float, float]:
+    """The resistance range [Ω] a healthy thread on ``channel`` (0-based) reads.
+
+    The paper's 9.5–10.5 Ω (:data:`THREAD_RANGE_OHM`) on one module. A board of 6 or 9
+    channels may carry a stack of 3-tendon modules (the Mega build carries two,
+    :class:`~origami_lab.geometry.StackGeometry`), whose upper tendons span the modules
+    below them and read more (the kit's thread over its longer travel): HELLO does not
+    say which, so those channels accept either the single module's range or the
+    stack's.
+    """
+    lo, hi = THREAD_RANGE_OHM
+    if n_channels <= 3 or n_channels % 3:
+        return lo, hi
+    from origami_lab.geometry import StackGeometry
+    from origami_lab.rig.plant import _travel, default_tendons
+
+    stack = StackGeometry.uniform(n_channels // 3)
+    tendon = default_tendons(stack)[channel]
+    short, rest = (x[channel] for x in _travel(stack))
+    r = tendon.resistance(np.array([short, rest]))
+    return min(lo, float(r.min())), max(hi, float(r.max()))
+
+
 THREAD_TOLERANCE = 0.05
 """Relative margin on :data:`THREAD_RANGE_OHM` before a thread is out of range."""
 NOISE_BUDGET_V = 5e-3
@@ -572,7 +597,7 @@ class _Tester:
 
     def _classify_rest(self, k: int, c: float) -> Check:
         ch, item = self.chain, f"channel {k + 1}"
-        lo, hi = THREAD_RANGE_OHM
+        lo, hi = thread_range_ohm(k, self.n)
         lo_ok, hi_ok = lo * (1 - THREAD_TOLERANCE), hi * (1 + THREAD_TOLERANCE)
         c_open, c_short = (float(x) for x in ch.counts(np.array([OPEN_OHM, 1e-3])))
         r = float(self.ohms(c))
@@ -648,7 +673,7 @@ class _Tester:
             item,
             False,
             "out_of_range",
-            f"reads {r:.2f} Ω, outside the threads' {lo:g}–{hi:g} Ω: check thread "
+            f"reads {r:.2f} Ω, outside the threads' {lo:.3g}–{hi:.3g} Ω: check thread "
             f"{k + 1}'s length between its contacts, the contacts themselves, and "
             "that it is the kit's thread.",
             figs,
