@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 from origami_lab import __version__
 
@@ -193,8 +194,17 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
                   file=sys.stderr)  # fmt: skip
             return 1
         url = ports[0].device
+    if args.save is not None:  # say so now, not after a minute of pulses
+        folder = Path(args.save) if Path(args.save).is_dir() else Path(args.save).parent
+        if not folder.is_dir():
+            print(f"origami-lab selftest: --save {args.save}: the folder {folder} does not "
+                  "exist (give an existing folder, or a file in one)", file=sys.stderr)  # fmt: skip
+            return 2
     simulated = url.startswith(("mock:", "sim:"))
-    ask = "auto" if simulated or args.no_press else selftest.terminal_student()
+    if args.no_press:
+        ask = None  # the switch checks that need a hand are left out, and say so
+    else:
+        ask = "auto" if simulated else selftest.terminal_student()
 
     from tqdm.auto import tqdm
 

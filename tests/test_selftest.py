@@ -279,6 +279,21 @@ def test_cli_selftest(tmp_path, capsys):
     assert "swap motor 1's two leads" in capsys.readouterr().out
 
 
+def test_cli_selftest_checks_the_save_folder_first_and_no_press_leaves_out_the_presses(
+    tmp_path, capsys
+):
+    """A --save folder that does not exist is refused before the test runs; --no-press
+    leaves out the checks that need a hand, also on a simulated rig (review r1)."""
+    missing = tmp_path / "nowhere" / "report.json"
+    assert cli.main(["selftest", MOCK, "--save", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert "does not exist" in err and "nowhere" in err
+    assert cli.main(["selftest", MOCK, "--no-press"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("the pulled-in end was not checked") == 3, out
+    assert "without --no-press" in out
+
+
 def test_the_notebook_widget_turns_a_row_green_or_red_per_check():
     ok = selftest.SelfTestPanel(MOCK)
     assert ok.run().ok

@@ -958,7 +958,8 @@ class _Tester:
                 True,
                 "ok",
                 "closed at home, opens when the tendon leaves; the pulled-in end "
-                "was not checked (nobody to press it: pass ask=).",
+                "was not checked (nobody to press it: pass ask= in Python, or run the CLI "
+                "without --no-press).",
             )
         m = self.mover[k]
         home = float(self.rest_mean[k])
