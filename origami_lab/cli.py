@@ -217,6 +217,9 @@ def _cmd_selftest(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("origami-lab selftest: interrupted; every motor was stopped", file=sys.stderr)
         return 130
+    if any(c.code == "bad_url" for c in report.checks):  # a usage error, as argparse's
+        print(f"origami-lab selftest: {report.checks[0].verdict}", file=sys.stderr)
+        return 2
     print(report.table())
     if args.save is not None:
         print(f"saved {report.save(args.save)}")

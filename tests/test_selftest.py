@@ -360,3 +360,21 @@ def test_a_healthy_two_module_stack_on_the_mega_firmware_passes_clean(sim_built)
     sim.build(115200, board="mega")
     report = rig.self_test("sim://?board=mega&speed=max&seed=3", progress=False)
     assert report.ok, report.table()
+
+
+@pytest.mark.parametrize(
+    ("query", "words"),
+    [
+        ("fault=bogus", "fault"),
+        ("fault=open:9", "9"),
+        ("seed=1&bogus=1", "unknown option 'bogus'"),
+    ],
+)
+def test_a_mistyped_url_is_a_usage_error_not_a_cable_or_firmware_one(query, words, capsys):
+    """The URL's own mistake, named, without the cable-and-flash advice (review r1)."""
+    report = rig.self_test(f"mock://?{query}", progress=False)
+    (check,) = report.checks
+    assert (check.item, check.code) == ("url", "bad_url")
+    assert words in check.verdict and "flash" not in check.verdict and "cable" not in check.verdict
+    assert cli.main(["selftest", f"mock://?{query}"]) == 2
+    assert "Fix the URL" in capsys.readouterr().err

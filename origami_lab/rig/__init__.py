@@ -38,6 +38,7 @@ from origami_lab.rig.driver import (
     RigError,
     RigProtocolError,
     RigTimeout,
+    RigURLError,
     list_ports,
     open_rig,
 )
@@ -60,6 +61,7 @@ __all__ = [
     "RigError",
     "RigProtocolError",
     "RigTimeout",
+    "RigURLError",
     "SelfTestReport",
     "list_ports",
     "open_rig",

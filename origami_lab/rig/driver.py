@@ -34,7 +34,7 @@ import serial
 import serial.tools.list_ports
 
 from origami_lab import bridge
-from origami_lab.rig import readout, wire
+from origami_lab.rig import readout, urls, wire
 from origami_lab.rig.wire import SAMPLE_DTYPE, TimeUnwrapper, samples_from_wire
 
 __all__ = [
@@ -95,6 +95,10 @@ class RigProtocolError(RigError):
 
 class RigDisconnected(RigError):
     """The port went away; samples already received stay readable."""
+
+
+class RigURLError(RigError, ValueError):
+    """A simulated rig's URL is wrong (an unknown option, a value out of its range)."""
 
 
 def list_ports() -> list[serial.tools.list_ports_common.ListPortInfo]:
@@ -165,7 +169,8 @@ def open_rig(
             why = why[len(url) + 2 :]
         if "Inappropriate ioctl" in why:
             why = f"it is not a serial port ({why})"
-        raise RigError(f"cannot open {url}: {why}") from e
+        kind = RigURLError if isinstance(e, urls.URLOptionError) else RigError
+        raise kind(f"cannot open {url}: {why}") from e
     try:
         r = Rig(ser, url, timeout=timeout, buffer_size=buffer_size, keepalive=keepalive)
     except BaseException:

@@ -116,7 +116,7 @@ def world_options(url: str, opts: dict) -> None:
         try:
             opts["obstacle"] = Obstacle.parse(opts["obstacle"])
         except ValueError as e:
-            raise SerialException(f"{url}: obstacle: {e}") from None
+            raise urls.URLOptionError(f"{url}: obstacle: {e}") from None
 
 
 def apply_world(plant: Plant, opts: dict) -> None:
@@ -171,7 +171,7 @@ class Serial(VirtualLine):
         try:
             coupling = Coupling(self.plant, o["fault"])
         except ValueError as e:
-            raise SerialException(f"{self._port}: {e}") from None
+            raise urls.URLOptionError(f"{self._port}: {e}") from None
         old = any(f.kind == "old-firmware" for f in o["fault"])
         version = OLD_FIRMWARE if old else FIRMWARE_VERSION
         self.firmware = FirmwareModel(coupling, board_id=board_id, baudrate=self._baudrate,

@@ -49,7 +49,14 @@ import numpy as np
 
 from origami_lab import bridge, thread
 from origami_lab.rig import readout, wire
-from origami_lab.rig.driver import Rig, RigError, RigProtocolError, RigTimeout, open_rig
+from origami_lab.rig.driver import (
+    Rig,
+    RigError,
+    RigProtocolError,
+    RigTimeout,
+    RigURLError,
+    open_rig,
+)
 from origami_lab.rig.faults import OPEN_OHM
 from origami_lab.rig.firmware_model import FIRMWARE_NAME, FIRMWARE_VERSION
 
@@ -432,6 +439,8 @@ def self_test(
 
 
 def _no_hello(url: str, e: Exception) -> Check:
+    if isinstance(e, RigURLError):  # a typo in the URL: nothing to do with cable or firmware
+        return Check("handshake", "url", False, "bad_url", f"{e}. Fix the URL and run again.")
     how = _flash_advice(url)
     return Check(
         "handshake",

@@ -586,22 +586,22 @@ def _parse(url: str) -> dict:
     opts = urls.parse_url(url, "sim", OPTIONS)[1]
     world_options(url, opts)
     if opts["step_us"] < 10:
-        raise SerialException(f"{url}: step_us must be >= 10, got {opts['step_us']}")
+        raise urls.URLOptionError(f"{url}: step_us must be >= 10, got {opts['step_us']}")
     if opts["bootloader"] and opts["board"] != "uno":
-        raise SerialException(
+        raise urls.URLOptionError(
             f"{url}: bootloader=1 is the Uno's Optiboot; the Mega 2560's STK500v2 "
             "bootloader is not simulated (flash a Mega with avrdude -c wiring)"
         )
     if opts["app"] == "erased" and not opts["bootloader"]:
-        raise SerialException(
+        raise urls.URLOptionError(
             f"{url}: app=erased needs bootloader=1 (a chip with nothing in flash runs nothing)"
         )
     if any(f.kind == "old-firmware" for f in opts["fault"]):
-        raise SerialException(
+        raise urls.URLOptionError(
             f"{url}: fault=old-firmware is mock:// only; run an older build with firmware=PATH"
         )
     if opts["fault"] and not opts["plant"]:
-        raise SerialException(f"{url}: fault= needs the plant (plant=1)")
+        raise urls.URLOptionError(f"{url}: fault= needs the plant (plant=1)")
     return opts
 
 
@@ -664,7 +664,7 @@ class Serial(serialposix.Serial):
                 try:
                     coupling = Coupling(self.plant, o["fault"])
                 except ValueError as e:
-                    raise SerialException(f"{self._port}: {e}") from None
+                    raise urls.URLOptionError(f"{self._port}: {e}") from None
                 self.link = PlantLink(self.harness, coupling, o["step_us"])
                 self.truth_source = TruthSource(self.plant, lock=self.link.lock)
                 self.bench = Bench(coupling, self.link.lock)

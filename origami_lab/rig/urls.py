@@ -108,35 +108,38 @@ COMMON = {"seed": SEED, "speed": SPEED, "noise": NOISE, "chain": CHAIN, "tendons
 """The options that mean the same on every simulated rig (module docstring)."""
 
 
+class URLOptionError(SerialException):
+    """A simulated rig's URL asks for an option or a value it does not take: a mistake in
+    the URL, not in the cable or the board."""
+
+
 def parse_url(url: str, scheme: str, options: dict[str, Option], *,
               path: bool = False) -> tuple[str, dict[str, Any]]:  # fmt: skip
     """``scheme://[PATH]?key=value&…`` → (PATH unquoted, {key: value}) with every default.
 
-    Raises :class:`serial.SerialException` naming the URL and the option for an unknown
-    option, a value that is not what it must be, or a PATH where none belongs (or none
-    where one does, with ``path``).
+    Raises :class:`URLOptionError` (a :class:`serial.SerialException`) naming the URL
+    and the option for an unknown option, a value that is not what it must be, or a PATH
+    where none belongs (or none where one does, with ``path``).
     """
     prefix = f"{scheme}://"
     if not url.lower().startswith(prefix):
-        raise SerialException(f"expected a {prefix}{'PATH' if path else ''}?... URL, got {url!r}")
+        raise URLOptionError(f"expected a {prefix}{'PATH' if path else ''}?... URL, got {url!r}")
     where, _, query = url[len(prefix) :].partition("?")
     if path and not where:
-        raise SerialException(f"{url}: no recording path after {prefix}")
+        raise URLOptionError(f"{url}: no recording path after {prefix}")
     if not path and where:
-        raise SerialException(f"{url}: options go after '?', as in {prefix}?seed=1&speed=max")
+        raise URLOptionError(f"{url}: options go after '?', as in {prefix}?seed=1&speed=max")
     out = {key: opt.default for key, opt in options.items()}
     for key, values in urllib.parse.parse_qs(query, keep_blank_values=True).items():
         if key not in options:
-            raise SerialException(
-                f"{url}: unknown option {key!r}, expected one of {tuple(options)}"
-            )
+            raise URLOptionError(f"{url}: unknown option {key!r}, expected one of {tuple(options)}")
         v = values[-1]
         try:
             out[key] = options[key].parse(v)
         except (ValueError, OverflowError):
-            raise SerialException(f"{url}: {key} {options[key].expected}, got {v}") from None
+            raise URLOptionError(f"{url}: {key} {options[key].expected}, got {v}") from None
     if "tendons" in out and out["tendons"] > wire.MAX_CHANNELS:
-        raise SerialException(f"{url}: tendons {TENDONS.expected}, got {out['tendons']}")
+        raise URLOptionError(f"{url}: tendons {TENDONS.expected}, got {out['tendons']}")
     if "modules" in out:
         _check_stack(url, out)
     return urllib.parse.unquote(where), out
@@ -146,12 +149,12 @@ def _check_stack(url: str, out: dict[str, Any]) -> None:
     """A stack's options together: its channels fit a board, its readout reads it."""
     n, tendons = out["modules"], out.get("tendons", wire.N_CHANNELS)
     if n * tendons > wire.MAX_CHANNELS:
-        raise SerialException(
+        raise URLOptionError(
             f"{url}: {n} modules of {tendons} tendons need {n * tendons} channels, more than "
             f"the {wire.MAX_CHANNELS} a board may declare"
         )
     if n > 1 and out.get("chain") == "amplified":
-        raise SerialException(
+        raise URLOptionError(
             f"{url}: chain=amplified is designed for one module's threads (about 9.4–10.7 Ω); "
             "a stack's upper tendons read more (origami_lab.rig.plant.default_tendons): "
             "use chain=paper"
