@@ -939,6 +939,13 @@ def tip_to_config(tip, n_links: int | None = None) -> Config:
     chord = np.linalg.norm(tip, axis=-1)
     if np.any(~(chord > 0)):
         raise ValueError("a tip target at the base (0, 0, 0) has no configuration")
+    below = (r == 0) & (z < 0)
+    if np.any(below):
+        raise ValueError(
+            f"a tip target straight below the base (0, 0, {z[below].flat[0]:g}) m has no "
+            "constant-curvature configuration: an arc reaches it only as θ → 2π, with an "
+            "endless length; a tube stands on its base, so aim above it"
+        )
     theta = 2.0 * np.arctan2(r, z)
     L = chord / _sinc(0.5 * theta)
     if n_links is not None:

@@ -158,3 +158,12 @@ def test_tip_to_tendons_is_the_closed_form_then_the_tendons():
         )
     with pytest.raises(ValueError, match="for one module, got StackGeometry"):
         k.tip_to_tendons(tip, StackGeometry.uniform(2))
+
+
+def test_a_tip_straight_below_the_base_is_refused_in_words():
+    """On the axis below the base no arc ends (θ → 2π, L → ∞): said so, not θ = 2π and
+    a length of 10¹⁵ m (review r1)."""
+    with pytest.raises(ValueError, match="straight below the base"):
+        k.tip_to_config([0.0, 0.0, -0.05])
+    cfg = k.tip_to_config([1e-3, 0.0, -0.05])  # beside the axis: an arc curled back
+    assert np.pi < cfg.theta < 2 * np.pi and np.isfinite(cfg.L)
