@@ -495,6 +495,12 @@ def watch_on_mock(url: str = "mock://?seed=1&speed=max&chain=amplified", cycles:
     with rig.open_rig(url) as r:
         plant = r.serial.plant
         g = plant.params.body.geometry
+        if not isinstance(g, ManipulatorGeometry):
+            raise ValueError(
+                f"watch_on_mock runs the paper's one-module protocol; {url} is a stack of "
+                f"{g.n_modules} modules: drop modules= (or use watch() with the stack's "
+                "own schedule and estimator)"
+            )
         maps = calibration.thread_maps(plant.tendons, (g.min_tendon_length, g.rest_length))
         est = Estimator(r.chain, maps, g, fs_hz=rate_hz)
         detector = PayloadContactDetector(est, params)

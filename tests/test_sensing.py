@@ -261,3 +261,9 @@ def test_stall_torque_is_a_motor_parameter():
     with pytest.raises(ValueError, match="stall_torque"):
         MotorParams(stall_torque=0.0)
     assert dataclasses.replace(MOTOR, stall_torque=0.2).stall_torque == 0.2
+
+
+def test_watch_on_mock_says_it_takes_one_module():
+    """A stack URL gets the reason, not an AttributeError from deep inside (review r1)."""
+    with pytest.raises(ValueError, match=r"one-module protocol.*stack of 2 modules"):
+        sensing.watch_on_mock("mock://?seed=1&speed=max&modules=2", cycles=0.1)
