@@ -376,6 +376,11 @@ def test_buffers_are_bounded(open_page, board):
         import serial
 
         ser = serial.serial_for_url(f"webserial://?bridge={b.port}", baudrate=115200, timeout=0.5)
+        # Opening resets the board (DTR): a STREAM sent before its boot HELLO goes to
+        # Optiboot, not to the firmware. So wait for the HELLO first, as the driver does.
+        decoder, deadline = wire.Decoder(), time.monotonic() + 10
+        while not any(m.name == "HELLO" for m in decoder.feed(ser.read(256)).messages):
+            assert time.monotonic() < deadline, "no HELLO after the port opened"
         ser.write(b"\x00" + wire.encode("STREAM", 1, enable=1, rate_hz=400))
         time.sleep(1.5)  # nobody reads: about 10 kB arrive
         assert ser.in_waiting <= 2048
