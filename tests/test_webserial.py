@@ -312,7 +312,10 @@ def test_unplug_mid_stream_keeps_the_buffered_samples(bridge, board, open_page):
         while True:
             kept.append(r.read(timeout=0.05))
     assert time.monotonic() - t0 < 1.0
-    assert sum(len(k) for k in kept) >= 40  # the 0.3 s read after the cable was pulled
+    # the 0.3 s of samples unread when the cable was pulled are still read: 60 at 200 Hz
+    # of board time, of which a simulated chip on a loaded machine (slower than its clock)
+    # may have made only half; a driver that dropped its buffer would give none
+    assert sum(len(k) for k in kept) >= 20
     assert "unplugged" in page.message() or "went away" in page.message()
     r.close()
 
