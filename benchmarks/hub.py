@@ -468,6 +468,7 @@ class UserFigures:
     name: str
     viewer_page: str  # the viewer's address the page loaded, /user/<name>/proxy/<port>/
     cpu_pct: float  # kernel + single-user server [% of one core]
+    kernel_cpu_pct: float  # the kernel's share of it
     kernel_mb: float  # the kernel's resident memory [MB]
     server_mb: float  # the single-user server's [MB]
     updates_per_s: float  # panel.n_steps per second, read in the kernel
@@ -515,10 +516,12 @@ def run_class(n_users: int, seconds: float, workdir: Path, settle: float = 5.0) 
             before = {s.name: s.read_probe() for s in students}
             counts0 = {s.name: (s.viewer.n_messages, s.kernel.n_bytes) for s in students}
             cpu0 = {k: cpu_seconds(v) for k, v in procs.items()}
+            kcpu0 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
             hub0, m0, w0 = cpu_seconds(hub_procs), psutil.cpu_times(), time.monotonic()
             time.sleep(seconds)
             w1, m1, hub1 = time.monotonic(), psutil.cpu_times(), cpu_seconds(hub_procs)
             cpu1 = {k: cpu_seconds(v) for k, v in procs.items()}
+            kcpu1 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
             counts1 = {s.name: (s.viewer.n_messages, s.kernel.n_bytes) for s in students}
             after = {s.name: s.read_probe() for s in students}
             wall = w1 - w0
@@ -532,6 +535,7 @@ def run_class(n_users: int, seconds: float, workdir: Path, settle: float = 5.0) 
                         name=s.name,
                         viewer_page=s.viewer_page,
                         cpu_pct=100 * (cpu1[s.name] - cpu0[s.name]) / wall,
+                        kernel_cpu_pct=100 * (kcpu1[s.name] - kcpu0[s.name]) / wall,
                         kernel_mb=rss_mb(kernel),
                         server_mb=rss_mb([server]),
                         updates_per_s=(a["n_steps"] - b["n_steps"]) / (a["t"] - b["t"]),
@@ -571,7 +575,8 @@ def report(fig: ClassFigures) -> str:
 
     lines = [
         f"N = {n}: {fig.seconds:.0f} s measured after {fig.setup_s:.0f} s of log-ins and Run All",
-        f"  per student  CPU {mean('cpu_pct'):5.1f} % of one core ({spread('cpu_pct')}), "
+        f"  per student  CPU {mean('cpu_pct'):5.1f} % of one core ({spread('cpu_pct')}; kernel "
+        f"{mean('kernel_cpu_pct'):.1f} + server {mean('cpu_pct') - mean('kernel_cpu_pct'):.1f}), "
         f"memory {mean('kernel_mb') + mean('server_mb'):4.0f} MB "
         f"(kernel {mean('kernel_mb'):.0f} + server {mean('server_mb'):.0f})",
         f"               panel {mean('updates_per_s'):5.1f} updates/s ({spread('updates_per_s')}), "

@@ -10,6 +10,8 @@ import asyncio
 import contextvars
 import dataclasses
 import json
+import subprocess
+import sys
 import threading
 import time
 
@@ -702,3 +704,23 @@ def test_a_stack_panel_has_sliders_per_module_and_draws_the_stack():
         assert panel.tip_sliders["z"].value == pytest.approx(270.0)
         panel.tip_sliders["z"].value = panel.tip_sliders["z"].max  # straight up, but bent
         assert panel.message.startswith("Out of reach: the nearest reachable tip")
+
+
+def test_a_streaming_panel_leaves_scipy_spatial_unimported():
+    """scipy.spatial (with the scipy.sparse and scipy.linalg it pulls in) costs a kernel
+    about 38 MB: the panel's loop, its truth readouts and its viewer never need it."""
+    code = """if True:
+        import sys
+        from origami_lab.widgets import LabPanel
+        panel = LabPanel(url="mock://?seed=1&speed=max", readout_interval=0.0)
+        panel.connect()
+        panel.start_streaming(background=False)
+        panel.tendon_sliders[1].value = 135.0
+        steps = [panel.step() for _ in range(20)]
+        assert sum(s is not None for s in steps) > 10, steps
+        assert "tip error vs the plant's truth" in panel.readouts.value, panel.readouts.value
+        panel.close()
+        loaded = sorted(m for m in sys.modules if m.startswith("scipy.spatial"))
+        assert not loaded, loaded
+    """
+    subprocess.run([sys.executable, "-c", code], check=True)

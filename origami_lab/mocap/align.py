@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 #: Rotation taking Motive's Y-up frame (x, y up, z) to a Z-up frame: p_zup = M @ p_yup,
 #: a +90° turn about x, so (x, y, z) → (x, −z, y). Which horizontal direction is which
@@ -200,6 +199,8 @@ def register(points_src, points_dst, scale: bool = False) -> Registration:
         raise ValueError(
             "the source points are collinear; the rotation about their line is unknown"
         )
+    from scipy.spatial.transform import Rotation  # here: a live kernel need not import it
+
     rot = Rotation.align_vectors(qc, pc)[0].as_matrix()
     s = float(np.sum(qc * (pc @ rot.T)) / np.sum(pc**2)) if scale else 1.0
     t = q.mean(0) - s * rot @ p.mean(0)

@@ -16,7 +16,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from origami_lab.mocap.align import Registration, align_time, register
 from origami_lab.mocap.motive import MotiveTake, RigidBody
@@ -302,6 +301,8 @@ def frame_from_body(body: RigidBody) -> Registration:
     seen = np.isfinite(body.position).all(axis=1) & np.isfinite(body.rotation).all(axis=1)
     if not seen.any():
         raise ValueError("the base rigid body is never seen in the take")
+    from scipy.spatial.transform import Rotation  # here: a live kernel need not import it
+
     pose = Rotation.from_quat(body.rotation[seen]).mean()  # body frame → tracker frame
     origin = body.position[seen].mean(axis=0)
     inverse = pose.inv().as_matrix()

@@ -33,13 +33,16 @@ from __future__ import annotations
 import math
 from array import array
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from origami_lab import bridge, kinematics, thread
 from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.rig.truth import Truth
+
+if TYPE_CHECKING:  # scipy.spatial costs a kernel ~38 MB: imported where a rotation is asked
+    from scipy.spatial.transform import Rotation
 
 
 @dataclass(frozen=True)
@@ -611,10 +614,17 @@ class Plant:
         tip, rot = uneven_tip(cfg, body.link_weights)
         return cfg, tip, rot
 
+    def shape_of(self, lengths) -> tuple[kinematics.Config, np.ndarray]:
+        """(Config, tip) of :meth:`tip_of`, without the rotation: what a live ghost and a
+        tip error need, several times a second."""
+        body = self.params.body
+        cfg = kinematics.tendons_to_config(lengths, body.geometry)
+        return cfg, uneven_tip_position(cfg, body.link_weights)
+
     def snapshot(self) -> tuple[np.ndarray, kinematics.Config, np.ndarray]:
         """(lengths (n_tendons,), Config, tip (3,)) now: the truth a ghost or a score needs."""
         lengths = self.lengths
-        cfg, tip, _ = self.tip_of(lengths[None])
+        cfg, tip = self.shape_of(lengths[None])
         return lengths, type(cfg)(*(x[0] for x in cfg)), tip[0]
 
     def truth(self) -> Truth:
@@ -628,8 +638,8 @@ class Plant:
         if self._pending_t is not None:
             t = np.append(t, self._pending_t)
             lengths = np.vstack([lengths, self._pending_l])
-        cfg, tip, rot = self.tip_of(lengths)
-        return Truth(t, lengths, cfg, tip, rot)
+        cfg, tip = self.shape_of(lengths)
+        return Truth(t, lengths, cfg, tip, lambda: self.tip_of(lengths)[2])
 
     # ------------------------------------------------------------ payload and contact
 
@@ -857,6 +867,8 @@ def uneven_tip(cfg: kinematics.Config, weights) -> tuple[np.ndarray, Rotation]:
     rotation : Rotation
         Tip orientation: a turn by θ about (−sin φ, cos φ, 0).
     """
+    from scipy.spatial.transform import Rotation
+
     tip = uneven_tip_position(cfg, weights)
     phi, theta = (np.asarray(x, dtype=float) for x in cfg[1:])
     axis = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1)
@@ -932,6 +944,10 @@ class StackPlant(Plant):
         tip, rot = stack_uneven_tip(cfgs, body.module_link_weights, self.stack.plate_thickness)
         return cfgs, tip, rot
 
+    def shape_of(self, lengths) -> tuple[kinematics.Config, np.ndarray]:
+        """(Config, tip) of :meth:`tip_of` (a stack's tip needs its rotations anyway)."""
+        return self.tip_of(lengths)[:2]
+
     def _tip_now(self, lengths=None) -> np.ndarray:
         """The top plate [m] for ``lengths`` (..., n) (default: now): where a payload
         hangs and what an obstacle stops."""
@@ -974,6 +990,8 @@ def stack_uneven_tip(
         raise ValueError(
             f"cfgs need a last axis of {len(weights)} (one per module), got shape {L.shape}"
         )
+    from scipy.spatial.transform import Rotation
+
     lead = L.shape[:-1]
     flat = [x.reshape(-1, L.shape[-1]) for x in (L, phi, theta)]
     p = np.zeros((flat[0].shape[0], 3))

@@ -9,13 +9,16 @@ one with its board booted at plant time 0) and never touch the port.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from origami_lab import kinematics, mocap
 from origami_lab.geometry import StackGeometry
 from origami_lab.rig.truth import TruthSource, as_truth_source
+
+if TYPE_CHECKING:  # scipy.spatial costs a kernel ~38 MB: imported where a tracker runs
+    from scipy.spatial.transform import Rotation
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,8 @@ class MocapParams:
 
     def to_mocap(self) -> Rotation:
         """Rotation from the rig's base frame (z up) to the tracker frame (y up)."""
+        from scipy.spatial.transform import Rotation
+
         z_up_to_y_up = Rotation.from_matrix([[1, 0, 0], [0, 0, 1], [0, -1, 0]])
         return Rotation.from_rotvec([0.0, self.yaw, 0.0]) * z_up_to_y_up
 

@@ -13,22 +13,30 @@ Times are the board's clock, as the samples' ``t``: board time ``t`` is plant ti
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from typing import NamedTuple
+from collections.abc import Callable
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from origami_lab.kinematics import Config
 
+if TYPE_CHECKING:  # scipy.spatial costs a kernel ~38 MB: imported when a rotation is asked
+    from scipy.spatial.transform import Rotation
 
-class Truth(NamedTuple):
+
+@dataclasses.dataclass(frozen=True)
+class Truth:
     """What really happened in the plant, for scoring only.
 
     The points are those the plant's bounded history kept (see
     :class:`~origami_lab.rig.plant.Plant`): linear interpolation between them
     (``np.interp``) gives the lengths at any step within ``history_tolerance``; the tip
-    and configuration are the body's at those points.
+    and configuration are the body's at those points. The tip's orientation is worked out
+    only when asked (:attr:`tip_rotation`): a live panel reads the truth 20 times a
+    second and never needs it.
     """
 
     t: np.ndarray
@@ -41,8 +49,18 @@ class Truth(NamedTuple):
     module's (:func:`~origami_lab.kinematics.stack_tendons_to_configs`)."""
     tip: np.ndarray
     """True tip position [m] in the base frame, shape (N, 3) (not exactly PCC)."""
-    tip_rotation: Rotation
-    """Orientation of the tip plate in the base frame, N rotations."""
+    rotation_of: Callable[[], Rotation] = dataclasses.field(repr=False, compare=False)
+    """Works out :attr:`tip_rotation` (called once, when it is first read)."""
+
+    @cached_property
+    def tip_rotation(self) -> Rotation:
+        """Orientation of the tip plate in the base frame, N rotations (one for a single
+        instant)."""
+        return self.rotation_of()
+
+    def _replace(self, **fields) -> Truth:
+        """A copy with ``fields`` changed (the rotation is the same instants')."""
+        return dataclasses.replace(self, **fields)
 
 
 class TruthSource:
@@ -100,13 +118,17 @@ class TruthSource:
                 [np.interp(tb, h.t, h.lengths[:, i]) for i in range(h.lengths.shape[1])], -1
             )
         flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
-        cfg, tip, rot = self.tip_of(flat)
+        cfg, tip = self._plant.shape_of(flat)
         shape = tb.shape
         cfg = Config(*(np.reshape(x, (*shape, *np.shape(x)[1:])) for x in cfg))  # a stack's
         # configurations keep their module axis
-        rot = rot if shape else rot[0]
+
+        def rotation() -> Rotation:
+            rot = self.tip_of(flat)[2]
+            return rot if shape else rot[0]
+
         return Truth(tb if shape else float(tb), np.reshape(lengths, (*shape, -1)), cfg,
-                     np.reshape(tip, (*shape, 3)), rot)  # fmt: skip
+                     np.reshape(tip, (*shape, 3)), rotation)  # fmt: skip
 
 
 def as_truth_source(x) -> TruthSource:
