@@ -497,13 +497,18 @@ class LengthMap:
                 raise _FieldError(prefix + name, "missing field")
             return d[name]
 
-        def optional(name):
+        def optional(name, lo=-math.inf, hi=math.inf):
             v = d.get(name)
             if v is None:
                 return float("nan")
             if not _is_number(v):
                 raise _FieldError(prefix + name, f"must be a number or null, got {_json_type(v)}")
-            return _number(v, prefix + name)
+            out = _number(v, prefix + name)
+            if out < lo:
+                raise _FieldError(prefix + name, f"must be >= {lo:g}, got {v!r}")
+            if out > hi:
+                raise _FieldError(prefix + name, f"must be at most {hi:g}, got {v!r}")
+            return out
 
         def n_points():
             v = d.get("n_points")
@@ -515,6 +520,9 @@ class LengthMap:
         units = d.get("units", _UNITS)  # files without the field are in the kit's units
         if not isinstance(units, dict):
             raise _FieldError(prefix + "units", f"must be an object, got {_json_type(units)}")
+        extra = sorted(set(units) - set(_UNITS))
+        if extra:
+            raise _FieldError(f"{prefix}units.{extra[0]}", f"unknown field {extra[0]!r}")
         for key, unit in _UNITS.items():
             if units.get(key) != unit:
                 raise _FieldError(
@@ -534,13 +542,16 @@ class LengthMap:
             "r_scale": _number(get("r_scale"), prefix + "r_scale"),
             "r_range": _floats(get("r_range"), prefix + "r_range", 2, 2),
             "normalization": normalization,
-            "r2": optional("r2"),
-            "rmse": optional("rmse"),
+            "r2": optional("r2", hi=1.0),  # negative for a fit worse than the mean
+            "rmse": optional("rmse", lo=0.0),
             "n_points": n_points(),
             "coef_stderr": None
             if stderr is None
             else _floats(stderr, prefix + "coef_stderr", len(coef), len(coef)),
         }
+        for i, se in enumerate(fields["coef_stderr"] or ()):
+            if se < 0:
+                raise _FieldError(f"{prefix}coef_stderr[{i}]", f"must be >= 0, got {se!r}")
         try:
             m = cls(**fields)
         except ValueError as e:

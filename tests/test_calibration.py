@@ -470,6 +470,12 @@ def test_repeatability_plots_every_cycle_and_the_mean():
         ("version", True, r"'version'.*version true is not supported"),
         ("version", 1.0, r"'version'.*version 1.0 is not supported"),
         ("format", ["origami_lab.LengthMap"], r"'format'"),
+        # values a schema's bounds would refuse: no unit the kit does not know, no
+        # negative error, no fit better than perfect
+        ("units", {"r": "ohm", "l": "m", "t": "s"}, r"'units\.t'.*unknown field 't'"),
+        ("rmse", -1e-3, r"'rmse'.*must be >= 0, got -0\.001"),
+        ("r2", 1.5, r"'r2'.*must be at most 1, got 1\.5"),
+        ("coef_stderr", [1e-4, -1e-4, 0, 0], r"'coef_stderr\[1\]'.*must be >= 0"),
     ],
 )
 def test_bad_field_values_name_the_file(tmp_path, field, value, message):
