@@ -493,3 +493,67 @@ def test_a_rebooted_board_saying_the_same_hello_again_is_not_a_duplicate():
     hello = wire.encode("HELLO", 0, **HELLO)
     out = wire.Decoder().feed(hello + hello)
     assert [m.name for m in out.messages] == ["HELLO", "HELLO"]
+
+
+# ------------------------------------------------------------------- timing a replay
+
+
+def _sample_times_frame_by_frame(data: bytes):
+    """sample_times as it was: one Decoder.feed per piece (the reference, ~100x slower)."""
+    pieces = data.split(b"\x00")
+    ends = np.minimum(np.cumsum([len(p) + 1 for p in pieces]), len(data))
+    t = np.full(len(pieces), np.nan)
+    dec, unwrap = wire.Decoder(check=False), wire.TimeUnwrapper()
+    for i, p in enumerate(pieces):
+        if not p:
+            continue
+        got = dec.feed(p + b"\x00")
+        if len(got.samples):
+            t[i] = unwrap(got.samples["t_us"])[-1]
+        elif any(m.name == "HELLO" for m in got.messages):
+            unwrap.reset()
+    valid = ~np.isnan(t)
+    if valid.any():
+        first = np.flatnonzero(valid)[0]
+        t[:first] = t[first]
+        t = t[np.maximum.accumulate(np.where(valid, np.arange(len(t)), 0))]
+    else:
+        t[:] = 0.0
+    return ends, t - t[0], int(valid.sum())
+
+
+def _rebooting_stream(seed: int) -> bytes:
+    """A damaged stream, a clock wrap, a reboot (HELLO) and a stream cut mid-frame."""
+    wrap = _samples(60, 2**32 - 25_000, 6)  # crosses 2**32
+    reboot = [wire.encode("HELLO", 0, **HELLO), *_samples(1, 5_000, 8)]
+    cut = _samples(9, 90_000, 1)[0][:7]
+    return _damaged_stream(seed) + b"".join([*wrap, *reboot]) + cut
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 5), st.lists(st.integers(0, 400), max_size=6))
+def test_a_replay_is_timed_in_one_decoder_call_as_frame_by_frame(seed, cuts):
+    data = _rebooting_stream(seed)
+    for c in sorted(cuts):  # and the same with bytes dropped here and there
+        data = data[: c * 7] + data[c * 7 + 3 :]
+    want, got = _sample_times_frame_by_frame(data), wire.sample_times(data)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got[2] == want[2]
+
+
+def test_sample_times_sees_the_wrap_and_the_reboot():
+    data = _rebooting_stream(0)
+    _, t, n = wire.sample_times(data)
+    assert n == len(wire.Decoder(check=False).feed(data + b"\x00").samples)
+    at_sample = t[np.flatnonzero(np.diff(np.concatenate([[-1.0], t])) != 0)]
+    # relative to the first sample (1.0 s): six across 2**32 µs 10 ms apart, then a
+    # rebooted clock from 5 ms
+    wrap = (2**32 - 25_000 + 10_000 * np.arange(6)) * 1e-6 - 1.0
+    reboot = (5_000 + 10_000 * np.arange(8)) * 1e-6 - 1.0
+    np.testing.assert_allclose(at_sample[-14:], np.concatenate([wrap, reboot]), atol=1e-9)
+
+
+def test_decoder_pieces_need_the_checks_off():
+    with pytest.raises(ValueError, match="check=False"):
+        wire.Decoder(pieces=True)

@@ -444,6 +444,11 @@ class Decoded(NamedTuple):
     """Every other valid frame, in arrival order."""
     rejected: list[tuple[str, int]]
     """(ERRORS key, type byte) of frames with a good CRC that could not be used."""
+    sample_pieces: np.ndarray | None = None
+    """With ``Decoder(pieces=True)``: for each sample, the index of the piece of this
+    call's ``data.split(b"\\x00")`` that carried it (None otherwise)."""
+    message_pieces: np.ndarray | None = None
+    """The same for :attr:`messages`."""
 
 
 class Decoder:
@@ -470,7 +475,10 @@ class Decoder:
 
     Random damage gets past a 16-bit CRC about 7 times per million damaged frames;
     these checks keep such a frame's values out of the data. Without ``check`` the
-    decoder is a bare framing layer (the firmware model's view of host frames).
+    decoder is a bare framing layer (the firmware model's view of host frames). With
+    ``pieces`` as well, each :meth:`feed` also says which piece of its data (between
+    delimiters) each sample and message came from, so that a recording can be timed
+    frame by frame in one call (:func:`sample_times`).
 
     Attributes
     ----------
@@ -486,8 +494,12 @@ class Decoder:
         The last protocol version seen that is not :data:`PROTOCOL_VERSION`.
     """
 
-    def __init__(self, check: bool = True, n_channels: int = N_CHANNELS) -> None:
+    def __init__(self, check: bool = True, n_channels: int = N_CHANNELS, *,
+                 pieces: bool = False) -> None:  # fmt: skip
+        if pieces and check:
+            raise ValueError("pieces=True needs check=False (checked samples can be held back)")
         self.check = check
+        self._pieces = pieces
         self._set_channels(n_channels)
         self._rest = b""
         self._overlong = False  # the frame now arriving is already too long: skip to 0x00
@@ -541,10 +553,10 @@ class Decoder:
             else:
                 ended[0] = rest + ended[0]
             rest = b""
-        payloads = []
+        payloads, where = [], []
         bad = 0
         decode, crc = cobs.decode, binascii.crc_hqx
-        for piece in ended:
+        for k, piece in enumerate(ended):
             if not piece:  # back-to-back delimiters: nothing lost
                 continue
             if len(piece) > MAX_FRAME:
@@ -564,6 +576,7 @@ class Decoder:
                 bad += 1
                 continue
             payloads.append(p)
+            where.append(k)
         st["resyncs"] += bad
         if not overlong:
             rest += tail
@@ -572,9 +585,9 @@ class Decoder:
                 st["resyncs"] += 1
                 rest, overlong = b"", True
         self._rest, self._overlong = rest, overlong
-        return self._parse(payloads)
+        return self._parse(payloads, where)
 
-    def _parse(self, payloads: list[bytes]) -> Decoded:
+    def _parse(self, payloads: list[bytes], where: list[int]) -> Decoded:
         st = self.stats
         samples: list[bytes] = []
         messages: list[Message] = []
@@ -582,29 +595,34 @@ class Decoder:
         segment: list[bytes] = []  # SAMPLE payloads since the last HELLO (or this call)
         order: list[int] = []  # seq of a message, or -1 - i for segment[i]
         seqs: list[int] = []
+        # pieces=True: the piece of each of segment, samples and messages (else unused)
+        seg_where: list[int] = []
+        sample_where: list[int] = []
+        message_where: list[int] = []
 
         def flush() -> None:
             kept, released = self._check_samples(segment)
             if len(order) == len(segment) and not released and kept.all():  # samples only
                 samples.extend(segment)
+                sample_where.extend(seg_where)
                 seqs.extend(p[2] | (p[3] << 8) for p in segment)
-                segment.clear()
-                order.clear()
-                return
-            for k in order:
-                if k >= 0:
-                    seqs.append(k)
-                    continue
-                i = -1 - k
-                if i in released:  # a held sample this one confirmed comes first
-                    samples.append(released[i])
-                if kept[i]:
-                    samples.append(segment[i])
-                    seqs.append(segment[i][2] | (segment[i][3] << 8))
+            else:
+                for k in order:
+                    if k >= 0:
+                        seqs.append(k)
+                        continue
+                    i = -1 - k
+                    if i in released:  # a held sample this one confirmed comes first
+                        samples.append(released[i])
+                    if kept[i]:
+                        samples.append(segment[i])
+                        sample_where.append(seg_where[i])
+                        seqs.append(segment[i][2] | (segment[i][3] << 8))
             segment.clear()
+            seg_where.clear()
             order.clear()
 
-        for p in payloads:
+        for p, w in zip(payloads, where, strict=True):
             if p[0] != PROTOCOL_VERSION:
                 st["version_errors"] += 1
                 self.foreign_version = p[0]
@@ -630,6 +648,7 @@ class Decoder:
             if spec is self._sample:
                 order.append(-1 - len(segment))
                 segment.append(p)
+                seg_where.append(w)
                 continue
             st["frames"] += 1
             m = _unpack_message(spec, p)
@@ -639,6 +658,7 @@ class Decoder:
                 seqs, self._last_seq = [], None
                 self._new_board(m.fields)
             messages.append(m)
+            message_where.append(w)
             order.append(m.seq)
         flush()
         self._count_gaps(seqs)
@@ -646,10 +666,13 @@ class Decoder:
         if any(len(p) != size for p in samples):  # a HELLO changed the channel count
             kept = [p for p in samples if len(p) == size]
             st["implausible_samples"] += len(samples) - len(kept)
-            samples = kept
+            samples = kept  # (never with pieces=True: without checks the count stays)
         arr = np.frombuffer(b"".join(samples), dtype=self.dtype)
         st["frames"] += len(arr)
-        return Decoded(arr, messages, rejected)
+        if not self._pieces:
+            return Decoded(arr, messages, rejected)
+        return Decoded(arr, messages, rejected, np.array(sample_where, dtype=np.int64),
+                       np.array(message_where, dtype=np.int64))  # fmt: skip
 
     def _new_board(self, hello: dict[str, Any]) -> None:
         """A HELLO: its limits from now on, and a clock that starts again."""
@@ -787,15 +810,18 @@ def sample_times(data: bytes) -> tuple[np.ndarray, np.ndarray, int]:
     pieces = data.split(b"\x00")
     ends = np.minimum(np.cumsum([len(p) + 1 for p in pieces]), len(data))
     t = np.full(len(pieces), np.nan)
-    dec, unwrap = Decoder(check=False), TimeUnwrapper()
-    for i, p in enumerate(pieces):
-        if not p:
-            continue
-        got = dec.feed(p + b"\x00")
-        if len(got.samples):
-            t[i] = unwrap(got.samples["t_us"])[-1]
-        elif any(m.name == "HELLO" for m in got.messages):
-            unwrap.reset()
+    # One call for the whole recording (the last piece ended as if by a delimiter);
+    # the decoder says which piece each frame came from.
+    got = Decoder(check=False, pieces=True).feed(data + b"\x00")
+    hellos = [w for m, w in zip(got.messages, got.message_pieces, strict=True)
+              if m.name == "HELLO"]  # fmt: skip
+    # the clock starts again at each HELLO: unwrap the samples between two HELLOs apart
+    run = np.searchsorted(hellos, got.sample_pieces)
+    unwrap = TimeUnwrapper()
+    for k in np.unique(run).tolist():
+        mine = run == k
+        unwrap.reset()
+        t[got.sample_pieces[mine]] = unwrap(got.samples["t_us"][mine])
     valid = ~np.isnan(t)
     if valid.any():
         first = np.flatnonzero(valid)[0]
