@@ -71,6 +71,9 @@ MAX_DEGREE = 20
 #: Largest calibration file read [bytes]; three cubic maps take about 2 kB.
 MAX_FILE_BYTES = 1_000_000
 _UNITS = {"r": "ohm", "l": "m"}  # what a saved map's "units" field must say
+_MAX_X = 1e6
+"""Largest |x| = |R − r_center| / |r_scale| a map may give over its r_range: fits give
+about 1, and x**20 of a degree-20 map stays far from overflow."""
 _MAP_FIELDS = {"normalization", "r_center", "r_scale", "r_range", "coef", "coef_stderr"}
 _MAP_FIELDS |= {"r2", "rmse", "n_points", "units"}
 _HEADER_FIELDS = {"format", "version"}
@@ -417,6 +420,16 @@ class LengthMap:
         lo, hi = (float(v) for v in self.r_range)
         if not lo < hi:
             raise ValueError(f"r_range must be (low, high) with low < high, got {self.r_range!r}")
+        rc, rs = float(self.r_center), float(self.r_scale)
+        if not np.isfinite(rc):
+            raise ValueError(f"r_center must be finite, got {self.r_center!r} Ω")
+        x = (np.array([lo, hi]) - rc) / rs
+        if not np.all(np.abs(x) <= _MAX_X):  # (far beyond it the polynomial overflows)
+            raise ValueError(
+                f"r_center = {rc:.6g} Ω and r_scale = {rs:.6g} Ω put r_range "
+                f"({lo:.6g}, {hi:.6g}) Ω at x = ({x[0]:.3g}, {x[1]:.3g}): a normalization "
+                f"keeps the fitted range within about ±1 (at most ±{_MAX_X:g})"
+            )
         if self.normalization not in NORMALIZATIONS:
             raise ValueError(
                 f"normalization must be one of {NORMALIZATIONS}, got {self.normalization!r}"

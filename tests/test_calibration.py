@@ -476,6 +476,8 @@ def test_repeatability_plots_every_cycle_and_the_mean():
         ("rmse", -1e-3, r"'rmse'.*must be >= 0, got -0\.001"),
         ("r2", 1.5, r"'r2'.*must be at most 1, got 1\.5"),
         ("coef_stderr", [1e-4, -1e-4, 0, 0], r"'coef_stderr\[1\]'.*must be >= 0"),
+        # a normalization no fit gives, whose polynomial would overflow (review of #11)
+        ("r_center", -1e300, r"r_center = -1e\+300 Ω and r_scale = .* put r_range .* at x = "),
     ],
 )
 def test_bad_field_values_name_the_file(tmp_path, field, value, message):
