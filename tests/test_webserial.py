@@ -341,6 +341,25 @@ def test_a_reloaded_tab_disconnects_then_takes_the_board_back_without_a_click(
 
 
 @pytest.mark.tool
+def test_a_page_replaced_while_it_looks_for_remembered_ports_says_so(bridge, board, open_page):
+    """The older of two views (notebook 06's connect cell, then the panel's page) is told it
+    was replaced, even when the newer one took over while the older still waited for
+    ``navigator.serial.getPorts()`` (slow in a busy JupyterLab): its answer must not put
+    "Click Connect USB board" back on a page that has no link to the kernel any more."""
+    hold = """(() => { const fake = navigator.serial, real = fake.getPorts.bind(fake);
+        const gate = new Promise((ok) => { window.__releaseGetPorts = ok; });
+        fake.getPorts = async () => { await gate; return real(); }; })();"""
+    old = open_page(bridge, board, init_script=hold)
+    open_page(bridge, board)  # the newer view takes the bridge
+    old.page.wait_for_function("origamiSerial.kind === 'replaced'")
+    # getPorts answers now; a timer runs only after every continuation it woke has run
+    old.page.evaluate("() => { __releaseGetPorts(); return new Promise((r) => setTimeout(r, 0)); }")
+    assert old.page.evaluate("origamiSerial.kind") == "replaced", old.message()
+    assert "replaced by a newer one" in old.message()
+    assert old.page.is_disabled("#connect")  # a click there would reach no kernel
+
+
+@pytest.mark.tool
 def test_a_cancelled_chooser_and_a_busy_port_each_say_so(bridge, board, open_page):
     page = open_page(bridge, board)
     page.page.evaluate("window.__fakeSerial.chooser = 'cancel'")
