@@ -486,12 +486,17 @@ class LabPanel:
                 return False
         ok = self.lab.connect(url)
         if ok:
-            self._clear_plot()
+            self._new_plot()
         return ok
 
     def _adopt(self, rig) -> None:
         if self.lab.adopt(rig):
-            self._clear_plot()
+            self._new_plot()
+
+    def _new_plot(self) -> None:
+        """An empty live plot for the rig now connected (whose legend names a truth only
+        if the rig has one: a simulated rig)."""
+        self._plot_server.set_plot(self._plot_layout())
 
     def disconnect(self) -> None:
         """Stop the updater, the motors, the stream and any recording; close the rig."""
@@ -716,6 +721,7 @@ class LabPanel:
             ylim_mm=(st.min_tendon_lengths.min() * 1e3 - 2, st.rest_lengths.max() * 1e3 + 2),
             tip_half_width_mm=0.4 * st.rest_height * 1e3,  # one module's tip stays within ~45 mm
             window_s=self.plot_window,
+            truth=getattr(self.rig, "truth_source", None) is not None,
         )
 
     def _draw(self, part, truth) -> None:

@@ -365,6 +365,40 @@ def test_the_panels_live_plot_is_drawn_by_the_browser(page, tmp_path):
         panel.close()
 
 
+def test_a_board_has_no_truth_in_the_legend_and_the_plot_fits_its_frame(page, tmp_path):
+    """A board (here its recording) has no truth to draw: the legend does not name one.
+    In a wide, short frame the plots shrink to its height: the time axis stays in view."""
+    from origami_lab import rig
+
+    path = tmp_path / "take.rec"
+    with rig.open_rig("mock://?seed=4&speed=max") as r:
+        r.start_stream(50)
+        r.read_for(0.1)
+        r.record(path)
+        r.read_for(3.0)
+        r.stop_recording()
+    panel = LabPanel(url=f"replay://{path}?speed=1", viewer=False)
+    try:
+        assert panel.connect(), panel.message
+        panel.start_streaming(background=False)
+        for _ in range(30):  # the replay plays in real time
+            panel.step()
+            time.sleep(0.05)
+        page.set_viewport_size({"width": 1400, "height": 250})
+        page.goto(panel._plot_server.plot_url)
+        page.wait_for_function("plot.draws > 0 && plot.rows.length >= 10", timeout=20_000)
+        legend = page.inner_text("#legend")
+        assert "estimate" in legend and "target" in legend and "truth" not in legend, legend
+        label = page.evaluate(
+            """() => { const t = Array.from(document.querySelectorAll("#lengths text"))
+                         .find(e => e.textContent === "time [s]").getBoundingClientRect();
+                       return [t.top, t.bottom, window.innerHeight]; }"""
+        )
+        assert 0 < label[0] < label[1] <= label[2], label  # inside the frame, not cut off
+    finally:
+        panel.close()
+
+
 def test_exported_html_plays_from_file(page, tmp_path):
     t = np.linspace(0.0, 4.0, 81)
     cfgs = kinematics.Config(np.full_like(t, 0.16), 2 * np.pi * t / 4.0, np.full_like(t, 0.6))

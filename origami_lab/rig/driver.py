@@ -66,7 +66,9 @@ GATHER_S = 0.03
 looks again, so that one look decodes every frame that arrived meanwhile (at 50 Hz, one
 or two) instead of waking for each frame, and twice per frame (its first byte, then the
 rest). Samples reach :meth:`Rig.read` at most this much later; a :meth:`Rig.ping` wakes
-the reader at once. The reader still looks more often than :data:`LOOK_S`."""
+the reader at once. The reader still looks more often than :data:`LOOK_S`. A port class
+may set its own ``gather_s`` (``webserial://``: bytes that crossed the browser and the
+network should not wait again)."""
 
 IDLE_LOOK_S = 0.2
 """With no stream asked and no motor command to tend, the reader waits this long [s]
@@ -228,6 +230,7 @@ class Rig:
         self._last_tx_wall = 0.0
         self._last_tx_board = 0.0
         self._paced = bool(getattr(ser, "paced_by_reader", False))
+        self._gather_s = float(getattr(ser, "gather_s", GATHER_S))
         self._board_clock = 0.0  # paced: board time the reads have run [s] (exact)
         self._last_rx_wall = -math.inf  # wall time the newest sample arrived
         self._hold: list[float] | None = None  # [hold s, wall at send, board at send or nan]
@@ -432,7 +435,7 @@ class Rig:
         while not self._closing and self._read_once():
             if self._stream_rate is not None and stats["bytes"] != seen:
                 # bytes came in just now: let the next frames gather (see GATHER_S)
-                self._wake.wait(GATHER_S)
+                self._wake.wait(self._gather_s)
                 self._wake.clear()
             elif self._stream_rate is None and self._hold is None and stats["bytes"] == seen:
                 # nothing asked, nothing to tend, nothing came: look less often

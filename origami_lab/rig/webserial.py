@@ -644,6 +644,11 @@ class Serial(VirtualLine):
     Its modem lines read "ready"; DTR and RTS go to the board through ``setSignals``.
     """
 
+    gather_s = 0.005
+    """The driver's wait after each chunk [s] (see :data:`~origami_lab.rig.driver.GATHER_S`):
+    short, since the page already sends what the board sent in one message per read
+    (``benchmarks/webserial.py``: 30 ms put the median latency above its 20 ms goal)."""
+
     def open(self) -> None:
         if self.is_open:
             raise SerialException("Port is already open.")

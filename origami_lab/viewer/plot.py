@@ -58,12 +58,14 @@ def plot_layout(
     ylim_mm: tuple[float, float],
     tip_half_width_mm: float,
     window_s: float = DEFAULT_WINDOW_S,
+    truth: bool = True,
 ) -> dict:
     """The layout of the panel's live plot for ``n_tendons`` tendons.
 
     Rows are ``t`` [s], the estimated lengths ``l1…ln``, the targets ``target1…n``, the
     true lengths ``true1…n`` [mm], then the tip ``x, y`` and the true tip ``true_x,
-    true_y`` [mm] (NaN where unknown: no target, no truth off the mock).
+    true_y`` [mm] (NaN where unknown: no target, no truth off the mock). ``truth``: the
+    rig has a truth to draw (a simulated one), so the legend names it.
     """
     n = int(n_tendons)
     if n < 1:
@@ -79,6 +81,7 @@ def plot_layout(
     return {
         "type": "origami_plot",
         "window_s": float(window_s),
+        "truth": bool(truth),
         "columns": cols,
         "lengths": {
             "ylabel": "tendon length [mm]",
