@@ -178,9 +178,11 @@ def test_a_two_module_stack_in_the_browser_bent_two_ways(tmp_path):
     assert_not_blank(bent)
     changed = np.any(np.abs(bent - straight) > 30, axis=-1).mean()
     assert changed > 0.01, f"only {changed:.2%} of the pixels changed when the stack bent"
-    # module 2's tendons (orange, purple, cyan) show in the picture
+    # module 2's tendons (orange, purple, cyan) show in the picture, through the
+    # translucent tube or in front of it (purple is too close to the tube's greys to count)
     orange = np.all(np.abs(bent - [0xFF, 0x7F, 0x0E]) < 60, axis=-1).sum()
-    assert orange > 5, orange
+    cyan = np.all(np.abs(bent - [0x17, 0xBE, 0xCF]) < 60, axis=-1).sum()
+    assert orange + cyan > 20, (orange, cyan)
     if os.environ.get(SCREENSHOT_DIR):
         out = Path(os.environ[SCREENSHOT_DIR])
         out.mkdir(parents=True, exist_ok=True)

@@ -330,6 +330,27 @@ class TipTrail:
 # ------------------------------------------------------------------------ scene
 
 
+CAMERA_FOV = 40.0
+"""The camera's vertical field of view [deg] (meshcat's own is 75°): a longer lens, seen
+from further away, draws the tube with less perspective."""
+CAMERA_DISTANCE = 2.3
+"""The camera sits this many rest lengths from the middle of the tube: the tube, its base
+and a bend fill the height of the 3D view."""
+CAMERA_AZIMUTH = np.radians(-20.0)
+"""Where the camera stands around the tube [rad] from +x: nearly along +x, so that a bend
+toward tendon 1 (φ = 90°, the first slider's) is seen side-on, turned enough to show depth."""
+CAMERA_ELEVATION = np.radians(12.0)
+"""How far above the middle of the tube the camera looks from [rad]."""
+
+
+def camera_position(distance: float) -> list[float]:
+    """The camera's place [m] at ``distance`` from the point it orbits, in meshcat's
+    y-up camera frame (its x, y, z are the rig's x, z, −y)."""
+    c, s = np.cos(CAMERA_ELEVATION), np.sin(CAMERA_ELEVATION)
+    x, y, z = c * np.cos(CAMERA_AZIMUTH), c * np.sin(CAMERA_AZIMUTH), s
+    return [float(distance * x), float(distance * z), float(-distance * y)]
+
+
 class ManipulatorScene:
     """Static meshcat commands and per-frame transforms of the manipulator.
 
@@ -483,11 +504,14 @@ class ManipulatorScene:
                 transform=_scaled(1.0, [0, 0, -box_h - 0.004]),
                 kind="LineSegments",
             ),
-            # Orbit about the middle of the tube; the camera sits in meshcat's y-up frame.
-            SetTransform(_scaled(1.0, [0, 0, 0.5 * reach]), _path("/Cameras/default")).lower(),
+            # meshcat's orbit controls look at the world's origin, whatever moves the
+            # camera: lower the whole drawing so that the middle of the tube is there.
+            # (Its nodes keep their own transforms, in the rig's base frame.)
+            SetTransform(_scaled(1.0, [0, 0, -0.5 * reach]), _path(ROOT)).lower(),
+            SetProperty("fov", CAMERA_FOV, _path("/Cameras/default/rotated/<object>")).lower(),
             SetProperty(
                 "position",
-                [1.2 * reach, 1.2 * reach, 1.2 * reach],
+                camera_position(CAMERA_DISTANCE * reach),
                 _path("/Cameras/default/rotated/<object>"),
             ).lower(),
         ]

@@ -33,6 +33,7 @@ from origami_lab.viewer.scene import (
     ViewerStyle,
     _material,
     _set_object,
+    camera_position,
     ghost_kind,
     link_transforms,
     prism_mesh,
@@ -53,9 +54,10 @@ PLATE_DRAWN_THICKNESS = 2e-3
 """[m] How thick a plate the geometry takes as thin (``plate_thickness`` 0) is drawn."""
 PLATE_OVERHANG = 6e-3
 """[m] How far a plate reaches beyond the tube's outer surface (display only)."""
-CAMERA_DISTANCE = 0.8
-"""The camera sits this many rest heights of the stack from the middle, along each
-axis (one module's view takes 1.2)."""
+CAMERA_DISTANCE = 2.1
+"""The camera sits this many rest heights of the stack from its middle (one module's
+view: :data:`~origami_lab.viewer.scene.CAMERA_DISTANCE`, 2.3): a stack is taller than
+it swings out."""
 
 
 class StackScene(ManipulatorScene):
@@ -104,12 +106,11 @@ class StackScene(ManipulatorScene):
         return r * np.stack([np.cos(beta), np.sin(beta)], axis=-1)
 
     def _view_commands(self) -> list[dict]:
-        # The single module's view, the camera closer: a stack is tall and thin, and at
-        # the module's 1.2 heights away it fills a third of the picture.
+        # The single module's view, from the stack's own distance.
         cmds = super()._view_commands()
         camera = cmds[-1]
         assert camera["property"] == "position", camera  # the last: where the camera is
-        camera["value"] = [CAMERA_DISTANCE * self._reach()] * 3
+        camera["value"] = camera_position(CAMERA_DISTANCE * self._reach())
         return cmds
 
     def static_commands(self) -> list[dict]:
