@@ -1081,7 +1081,9 @@ class Repeatability:
         )
         ax.plot(pct, scale * mean, color="tab:red", lw=1.5, label=f"mean of {self.n_cycles} cycles")
         ax.set(xlabel="phase in cycle [%]", ylabel=label)
-        ax.legend(loc="best")
+        lo, hi = ax.get_ylim()  # room above the cycles for the legend, clear of them
+        ax.set_ylim(lo, hi + 0.3 * (hi - lo))
+        ax.legend(loc="upper center", ncol=2)
         return ax.figure
 
 

@@ -126,6 +126,7 @@ def compare(
     hint: str = "",
     mistakes: tuple[Mistake, ...] = (),
     context: Mapping[str, Any] | None = None,
+    wrap: bool = True,
 ) -> Result:
     """Compare a student's ``answer`` with ``expected`` (numbers or arrays).
 
@@ -143,13 +144,19 @@ def compare(
         recognise an answer in the neighbouring unit.
     rtol, atol : float
         Relative and absolute tolerances, as in :func:`numpy.isclose`; a mistake is
-        recognised with the same tolerances around the value it leads to.
+        recognised with the same tolerances around the value it leads to (``atol``
+        scaled as the mistake scales the value: an answer in metres is held to the
+        millimetres' tolerance ÷ 1000, so that 0 is not taken for metres).
     hint : str
         Shown when the answer is wrong and matches no known mistake.
     mistakes : tuple of Mistake
-        The exercise's own common mistakes, tried after the unit's.
+        The exercise's own common mistakes, tried after the unit's and before a plain
+        sign (the exercise's own word is the more telling one).
     context : mapping, optional
         Passed to each mistake's ``value``.
+    wrap : bool
+        With ``unit`` "deg": accept an angle right modulo 360° (a direction, such as φ).
+        False for an angle that is not a direction (a bend θ: 365° is not 5°).
     """
     suffix = f" [{unit}]" if unit else ""
     if answer is None or answer is Ellipsis:
@@ -165,7 +172,7 @@ def compare(
         return Result("correct", f"✓ Correct: {what}{suffix}.")
     if not shapes_ok:
         return Result("wrong", f"✗ {what}: expected {e.size} value(s){suffix}, got {a.size}.")
-    if unit == "deg" and _angle_wrap_close(a, e, rtol, atol):
+    if unit == "deg" and wrap and _angle_wrap_close(a, e, rtol, atol):
         return Result(
             "correct",
             f"✓ Correct: {what}{suffix}. Your angle differs by whole turns of 360° from the "
@@ -174,11 +181,12 @@ def compare(
             mistake="angle wrap",
         )
     ctx = {} if context is None else context
-    for m in (*_GENERIC.get(unit, ()), SIGN, *mistakes):
+    for m in (*_GENERIC.get(unit, ()), *mistakes, SIGN):
         wrong_value = np.asarray(m.value(float(e) if e.size == 1 else e, ctx), dtype=float)
         if np.all(np.isclose(wrong_value, e, rtol=rtol, atol=atol)):
             continue  # this mistake changes nothing here: it cannot be told apart
-        if np.all(np.isclose(a, wrong_value, rtol=rtol, atol=atol)):
+        scale = np.where(e != 0, np.abs(wrong_value) / np.where(e != 0, np.abs(e), 1.0), 1.0)
+        if np.all(np.isclose(a, wrong_value, rtol=rtol, atol=atol * scale)):
             if m.accept:
                 return Result("correct", f"✓ Correct: {what}{suffix}; {m.message}", m.name)
             return Result("wrong", f"✗ Not yet: {what}{suffix} — {m.name}: {m.message}", m.name)
@@ -206,6 +214,8 @@ class Exercise:
     mistakes: tuple[Mistake, ...] = ()
     needs: tuple[str, ...] = ()
     accepts: Callable[..., None] | None = field(default=None, repr=False)
+    wrap: bool = True
+    """For an angle: right modulo 360° is right (a direction); False for a bend θ."""
 
 
 # -- the exercises, notebook by notebook -------------------------------------------------
@@ -332,12 +342,19 @@ def _geometry(ctx):
     return ctx.get("geometry") or ManipulatorGeometry()
 
 
-def _theta_one_tendon(**ctx):
+_EX41_PULL = np.array([0.0, 0.006, 0.002])
+"""Exercise 04.1: how far each tendon is pulled in [m]."""
+
+
+def _theta_two_tendons(**ctx):
     from origami_lab import kinematics
 
     g = _geometry(ctx)
-    rest = g.rest_length
-    return float(np.degrees(kinematics.tendons_to_config([rest, rest - 0.005, rest], g.d).theta))
+    return float(np.degrees(kinematics.tendons_to_config(g.rest_length - _EX41_PULL, g.d).theta))
+
+
+def _cross_terms_left_out(_e, ctx):
+    return float(np.degrees(2 * np.linalg.norm(_EX41_PULL) / (3 * _geometry(ctx).d)))
 
 
 def _phi_two_tendons(**ctx):
@@ -689,8 +706,17 @@ EXERCISES: dict[str, Exercise] = {
             "04.1",
             "the bending angle θ",
             "deg",
-            _theta_one_tendon,
-            hint="Only one tendon moved: what does the square root in eq. (3) become?",
+            _theta_two_tendons,
+            wrap=False,
+            hint="Eq. (3) takes the lengths themselves, or only their differences from rest.",
+            mistakes=(
+                _mistake(
+                    "the cross terms left out",
+                    _cross_terms_left_out,
+                    "under eq. (3)'s square root, the products −l1·l2 − l2·l3 − l1·l3 count "
+                    "as much as the squares.",
+                ),
+            ),
         ),
         Exercise(
             "04.2",
@@ -700,6 +726,14 @@ EXERCISES: dict[str, Exercise] = {
             atol=1.0,
             rtol=0,
             hint="The tube bends toward its shortened side; tendons 2 and 3 sit at 210° and 330°.",
+            mistakes=(
+                _mistake(
+                    "the opposite direction",
+                    lambda e, _c: e + 180.0 if e < 0 else e - 180.0,
+                    "that is where the tube would bend if tendons 2 and 3 were let out: it "
+                    "bends toward the side whose tendons were pulled in.",
+                ),
+            ),
         ),
         Exercise(
             "04.3",
@@ -837,6 +871,7 @@ EXERCISES: dict[str, Exercise] = {
             "the bending angle θ that puts the tip at (15, 0, 135) mm",
             "deg",
             _ik_theta,
+            wrap=False,
             rtol=0.005,
             hint="The tip lies on the chord of the arc; what angle does the chord make with z?",
             mistakes=(
@@ -959,6 +994,7 @@ def check(exercise_id: str, answer, **context) -> Result:
         hint=ex.hint,
         mistakes=ex.mistakes,
         context=context,
+        wrap=ex.wrap,
     )
     if result and ex.accepts is not None:
         try:

@@ -132,7 +132,7 @@ def _by_hand(ex_id, ctx):
             * 1e3
         ),
         "03.3": 0.5,
-        "04.1": np.degrees(2 * 0.005 / (3 * g.d)),
+        "04.1": np.degrees(2 * np.sqrt(0.006**2 + 0.002**2 - 0.006 * 0.002) / (3 * g.d)),
         "04.2": -90.0,
         "04.3": (g.rest_length - 0.010) * 1e3,
         "05.1": lambda: np.sqrt(np.mean((ctx["tracked"] - ctx["reconstructed"]) ** 2)) * 1e3,
@@ -182,8 +182,9 @@ def test_each_exercise_accepts_the_right_answer_and_refuses_a_wrong_one(ex_id):
         ("03.3", 1 / np.sqrt(2), "one pass for two"),
         ("03.3", -6.02, "decibels for a fraction"),
         ("03.3", 0.25, "power for amplitude"),
-        ("04.1", np.radians(5.499), "radians for degrees"),
-        ("04.2", 90.0, "a sign"),
+        ("04.1", np.radians(5.82), "radians for degrees"),
+        ("04.1", 6.95, "the cross terms left out"),  # 2·hypot(6, 2) mm / (3 d)
+        ("04.2", 90.0, "the opposite direction"),
         ("04.2", -np.pi / 2, "radians for degrees"),
         ("04.3", 152.12, "the rest length"),
         ("05.2", 0.329, "seconds for frames"),
@@ -217,6 +218,25 @@ def test_each_exercise_names_its_common_mistakes(ex_id, answer, mistake):
 def test_270_degrees_for_phi_is_right_with_a_word():
     r = check("04.2", 270.0)
     assert r and r.mistake == "angle wrap"
+
+
+def test_a_bend_angle_is_not_a_direction_whole_turns_off_are_wrong():
+    theta = EXERCISES["04.1"].expected()
+    assert check("04.1", theta)
+    assert not check("04.1", theta + 360.0)  # 365° of bend is not 5°
+    assert not check("07.1", EXERCISES["07.1"].expected() - 360.0)
+    assert check("04.2", -90.0 + 360.0)  # a direction is
+
+
+@pytest.mark.parametrize("ex_id", ["06.1", "06.3", "04.3"])
+def test_zero_is_not_taken_for_an_answer_in_metres(ex_id):
+    """A mistake's tolerance scales with it: in metres, ±0.2 mm is ±0.0002, so 0 (the
+    student's "nothing to do") is not "m for mm"."""
+    r = check(ex_id, 0.0, **CONTEXT.get(ex_id, {}))
+    assert not r and r.mistake != "m for mm", r.message
+    right = EXERCISES[ex_id].expected(**CONTEXT.get(ex_id, {}))
+    r = check(ex_id, right * 1e-3, **CONTEXT.get(ex_id, {}))
+    assert not r and r.mistake == "m for mm", r.message  # real metres still are
 
 
 def test_a2_is_checked_by_building_the_pattern():

@@ -242,7 +242,6 @@ def plot_path_vs_take(
     ax_r.set(ylabel="R [Ω]", title="resistance")
     dashed = " (dashed: target)" if targets is not None else ""
     ax_l.set(xlabel="time [s]", ylabel="l [mm]", title=f"reconstructed lengths{dashed}")
-    ax_l.legend(fontsize=8, ncol=3, loc="lower right")
     during = (comparison.t >= traj.t[0]) & (comparison.t <= traj.t[-1])
     ax_p.plot(
         *(comparison.path[during, :2].T * 1e3),
@@ -252,7 +251,9 @@ def plot_path_vs_take(
     )
     ax_p.plot(*(traj.tip[:, :2].T * 1e3), "k", lw=1.2, label="proprioception")
     ax_p.set(xlabel="x [mm]", ylabel="y [mm]", aspect="equal", title="end-effector path, top view")
-    ax_p.legend()
+    # one legend under both columns: inside, it would cover a curve or the path
+    handles = [*ax_l.get_legend_handles_labels()[0], *ax_p.get_legend_handles_labels()[0]]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9)
     return fig
 
 
