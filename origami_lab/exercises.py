@@ -555,8 +555,8 @@ EXERCISES: dict[str, Exercise] = {
                 _mistake(
                     "the rig's travel",
                     lambda _e, c: _geometry(c).stroke * 1e3,
-                    "that is the rig's travel, set by its end-stops (`geometry.stroke`); "
-                    "the question asks how far the origami itself folds.",
+                    "its end-stops set it (geometry.stroke); the question asks how far the "
+                    "origami itself folds.",
                 ),
             ),
         ),
@@ -657,12 +657,12 @@ EXERCISES: dict[str, Exercise] = {
                 _mistake(
                     "cm for m",
                     _scaled(100.0),
-                    "ρ/A is in Ω per metre: the length goes in in metres.",
+                    "ρ/A is in Ω per metre: give it the length in metres.",
                 ),
                 _mistake(
                     "mm for m",
                     _scaled(1000.0),
-                    "ρ/A is in Ω per metre: the length goes in in metres.",
+                    "ρ/A is in Ω per metre: give it the length in metres.",
                 ),
             ),
         ),
@@ -831,12 +831,12 @@ EXERCISES: dict[str, Exercise] = {
                 _mistake(
                     "mm for m",
                     _duty_in_mm,
-                    "kp is per metre: put the error in in metres.",
+                    "kp is per metre: give it the error in metres.",
                 ),
                 _mistake(
                     "mm for m",
                     lambda _e, _c: 1.0,
-                    "a duty of 1 is the clip; kp is per metre: put the error in in metres.",
+                    "a duty of 1 is the clip; kp is per metre: give it the error in metres.",
                 ),
                 _mistake(
                     "the deadband left out",
@@ -941,7 +941,7 @@ EXERCISES: dict[str, Exercise] = {
                 _mistake(
                     "grams for kilograms",
                     lambda e, _c: 1e3 * e,
-                    "the mass goes in in kg.",
+                    "give the mass in kg.",
                 ),
                 _mistake(
                     "the mass for the weight",
