@@ -352,3 +352,20 @@ def test_mock_history_stays_bounded_over_a_long_run_at_speed_max(monkeypatch):
 def test_bad_history_settings_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Plant(**kwargs)
+
+
+def test_a_truth_pickles_with_its_rotation():
+    """A Truth works its rotation out lazily, through a closure over the plant; pickled
+    (saved for grading, sent to a worker process) it carries the rotation itself."""
+    import pickle
+
+    from origami_lab.rig.truth import TruthSource
+
+    p = _plant()
+    p.step(0.4, [1.0, 0.3, 0.0])
+    source = TruthSource(p)
+    for tr in (p.truth(), source.history(), source.at(), source.at([0.1, 0.2])):
+        back = pickle.loads(pickle.dumps(tr))
+        np.testing.assert_array_equal(back.lengths, tr.lengths)
+        np.testing.assert_array_equal(back.tip, tr.tip)
+        np.testing.assert_allclose(back.tip_rotation.as_quat(), tr.tip_rotation.as_quat())

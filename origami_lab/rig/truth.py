@@ -62,6 +62,22 @@ class Truth:
         """A copy with ``fields`` changed (the rotation is the same instants')."""
         return dataclasses.replace(self, **fields)
 
+    def __getstate__(self) -> dict:
+        # rotation_of is a closure over the plant, which does not pickle: a pickled truth
+        # (saved for grading, sent to a worker process) carries the rotation itself
+        rotation = self.tip_rotation
+        return {**self.__dict__, "rotation_of": _Known(rotation)}
+
+
+class _Known:
+    """A :attr:`Truth.rotation_of` for a rotation already worked out (an unpickled truth)."""
+
+    def __init__(self, rotation: Rotation) -> None:
+        self.rotation = rotation
+
+    def __call__(self) -> Rotation:
+        return self.rotation
+
 
 class TruthSource:
     """A plant's truth on the board's clock (see the module docstring).
