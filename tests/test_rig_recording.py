@@ -321,3 +321,26 @@ def test_reading_a_long_recording_shows_progress(tmp_path, hello, monkeypatch):
     (bar,) = bars
     assert bar.n == bar.kw["total"] == len(recording.read_header(path)[1])
     assert bar.closed and bar.kw["delay"] > 0 and not bar.kw["disable"]
+
+
+def test_a_stack_recording_replays_its_samples_in_time(tmp_path):
+    """Six channels: replay:// times the frames with the recording's own channel count
+    (it took every SAMPLE for a three-channel one of the wrong length: none was timed, the
+    replay played at once and ended saying it held no SAMPLE frame)."""
+    path = tmp_path / "stack.rec"
+    with rig.open_rig("mock://?modules=2&seed=4&speed=max") as r:
+        r.start_stream(50)
+        r.read_for(0.1)
+        r.record(path)
+        r.read_for(1.0)
+        r.stop_recording()
+    header, body = recording.read_header(path)
+    n = len(recording.read_recording(path).samples)
+    assert header["hello"]["n_channels"] == 6 and n > 20
+    _, t, n_timed = wire.sample_times(body, n_channels=6)
+    assert n_timed == n and 0.9 < t[-1] < 1.1  # board time [s], not wall time
+    with rig.open_rig(f"replay://{path}?speed=max") as r:
+        assert r.serial._n_samples == n
+        with pytest.raises(rig.RigDisconnected, match=f"after {n} SAMPLE frames"):
+            while True:
+                r.read(timeout=0.2)

@@ -54,7 +54,9 @@ class Serial(VirtualLine):
         except ValueError as e:
             raise SerialException(f"{path}: the header's 'hello' is not the rig's: {e}") from None
         self._data = hello + body
-        ends, t, self._n_samples = wire.sample_times(body)
+        # the recording's channels, as the driver reads them from this HELLO (a stack's: 6…)
+        n_channels = wire.Decoder(check=False).feed(hello).messages[0].fields["n_channels"]
+        ends, t, self._n_samples = wire.sample_times(body, n_channels)
         self._ends = np.concatenate([[len(hello)], ends + len(hello)])
         self._times = np.concatenate([[0.0], t])
         self._pos = 0

@@ -799,20 +799,22 @@ def samples_from_wire(s: np.ndarray, unwrap: TimeUnwrapper) -> np.ndarray:
     return rows
 
 
-def sample_times(data: bytes) -> tuple[np.ndarray, np.ndarray, int]:
+def sample_times(data: bytes, n_channels: int = N_CHANNELS) -> tuple[np.ndarray, np.ndarray, int]:
     """End offset (after its delimiter) and board time [s] since the first sample of every
     frame in ``data``, and how many are SAMPLE frames: for pacing a replay.
 
     Frames are read by the same :class:`Decoder` (without the plausibility checks, so
     that every frame keeps its place) and timed by the same :class:`TimeUnwrapper` as a
     live rig's; a frame that is not a SAMPLE takes the time of the sample before it.
+    ``n_channels`` is the recording's (its HELLO's): a decoder without checks does not
+    take it from the HELLO, and SAMPLE frames of another size are not read.
     """
     pieces = data.split(b"\x00")
     ends = np.minimum(np.cumsum([len(p) + 1 for p in pieces]), len(data))
     t = np.full(len(pieces), np.nan)
     # One call for the whole recording (the last piece ended as if by a delimiter);
     # the decoder says which piece each frame came from.
-    got = Decoder(check=False, pieces=True).feed(data + b"\x00")
+    got = Decoder(check=False, n_channels=n_channels, pieces=True).feed(data + b"\x00")
     hellos = [w for m, w in zip(got.messages, got.message_pieces, strict=True)
               if m.name == "HELLO"]  # fmt: skip
     # the clock starts again at each HELLO: unwrap the samples between two HELLOs apart
