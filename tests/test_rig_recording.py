@@ -344,3 +344,20 @@ def test_a_stack_recording_replays_its_samples_in_time(tmp_path):
         with pytest.raises(rig.RigDisconnected, match=f"after {n} SAMPLE frames"):
             while True:
                 r.read(timeout=0.2)
+
+
+def test_a_recording_with_a_reboot_is_paced_through_both_boots(tmp_path):
+    """A board that rebooted mid-recording starts its clock again: the replay's pacing
+    carries on from where the first boot ended (it went back to 0 there, and a search in
+    times that run back sent the second boot's samples at once)."""
+    path = tmp_path / "take.rec"
+    hello, _ = _record(path, seconds=0.5)
+    _, body = recording.read_header(path)
+    fields = {f.name: hello[f.name] for f in wire.MESSAGES["HELLO"].fields if f.name in hello}
+    twice = tmp_path / "rebooted.rec"
+    twice.write_bytes(path.read_bytes() + wire.encode("HELLO", 0, **fields) + body)
+    _, t, _ = wire.sample_times(body)
+    with rig.open_rig(f"replay://{twice}?speed=max") as r:
+        times = r.serial._times
+    assert np.all(np.diff(times) >= 0)
+    assert times[-1] > 1.9 * t[-1]  # both boots' time, one after the other

@@ -58,6 +58,9 @@ class Serial(VirtualLine):
         n_channels = wire.Decoder(check=False).feed(hello).messages[0].fields["n_channels"]
         ends, t, self._n_samples = wire.sample_times(body, n_channels)
         self._ends = np.concatenate([[len(hello)], ends + len(hello)])
+        # paced on board time that never runs back: a board that rebooted mid-recording
+        # starts its clock again, and its second boot follows the first
+        t = np.concatenate([[0.0], np.cumsum(np.maximum(np.diff(t), 0.0))])
         self._times = np.concatenate([[0.0], t])
         self._pos = 0
         self.paced_by_reader = self.speed is None
