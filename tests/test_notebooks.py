@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
 import time
 from pathlib import Path
 
@@ -45,3 +47,16 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     client.execute()
     elapsed = time.perf_counter() - t0
     print(f"{path.name}: {elapsed:.1f} s")
+
+
+def test_no_working_file_of_a_notebook_is_committed():
+    """What the notebooks write where they run (a student's take.csv, tendon_maps.json…)
+    stays out of the kit: run from the repository's root, they left theirs in it."""
+    root = Path(__file__).resolve().parents[1]
+    got = subprocess.run(["git", "ls-files"], cwd=root, capture_output=True, text=True)
+    if got.returncode:
+        pytest.skip("not a git checkout")
+    at_root = {f for f in got.stdout.splitlines() if "/" not in f}
+    text = "".join(path.read_text(encoding="utf-8") for path in NOTEBOOKS)
+    written = set(re.findall(r"[\w.-]+\.(?:json|csv|txt|rec)\b", text))
+    assert not sorted(at_root & written)
