@@ -155,7 +155,8 @@ def compare(
     context : mapping, optional
         Passed to each mistake's ``value``.
     wrap : bool
-        With ``unit`` "deg": accept an angle right modulo 360° (a direction, such as φ).
+        With ``unit`` "deg": accept an angle right modulo 360° (a direction, such as φ),
+        and name a mistake's angle modulo 360° too.
         False for an angle that is not a direction (a bend θ: 365° is not 5°).
     """
     suffix = f" [{unit}]" if unit else ""
@@ -186,7 +187,10 @@ def compare(
         if np.all(np.isclose(wrong_value, e, rtol=rtol, atol=atol)):
             continue  # this mistake changes nothing here: it cannot be told apart
         scale = np.where(e != 0, np.abs(wrong_value) / np.where(e != 0, np.abs(e), 1.0), 1.0)
-        if np.all(np.isclose(a, wrong_value, rtol=rtol, atol=atol * scale)):
+        near = a  # a direction's mistake is the same whole turns of 360° off
+        if unit == "deg" and wrap:
+            near = a - 360.0 * np.round((a - wrong_value) / 360.0)
+        if np.all(np.isclose(near, wrong_value, rtol=rtol, atol=atol * scale)):
             if m.accept:
                 return Result("correct", f"✓ Correct: {what}{suffix}; {m.message}", m.name)
             return Result("wrong", f"✗ Not yet: {what}{suffix} — {m.name}: {m.message}", m.name)

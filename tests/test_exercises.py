@@ -257,3 +257,10 @@ def test_every_expected_value_comes_from_a_model_not_a_literal():
     assert not np.isclose(EXERCISES["04.1"].expected(geometry=short), EXERCISES["04.1"].expected())
     fast = TendonController(kp=80.0)
     assert not np.isclose(EXERCISES["06.2"].expected(controller=fast), EXERCISES["06.2"].expected())
+
+
+@pytest.mark.parametrize("answer", [-270.0, 450.0])
+def test_a_directions_mistake_is_named_whole_turns_off_too(answer):
+    """φ = −270° is +90°, the opposite direction, as 270° is −90° (right, with a word)."""
+    r = check("04.2", answer)
+    assert not r and r.mistake == "the opposite direction", r.message
