@@ -299,25 +299,36 @@ def test_closing_the_tab_disconnects_and_the_watchdog_stops_the_motors(bridge, b
 
 
 @pytest.mark.tool
-def test_unplug_mid_stream_keeps_the_buffered_samples(bridge, board, open_page):
-    page = open_page(bridge, board)
-    r = connected_rig(bridge, page)
-    r.start_stream(200)
-    r.read_for(0.5, timeout=WAIT)
-    time.sleep(0.3)  # samples pile up unread in the driver's buffer
-    board.unplug()
-    t0 = time.monotonic()
-    kept = []
-    with pytest.raises(rig.RigDisconnected, match=r"unplugged|went away"):
-        while True:
-            kept.append(r.read(timeout=0.05))
-    assert time.monotonic() - t0 < 1.0
-    # the 0.3 s of samples unread when the cable was pulled are still read: 60 at 200 Hz
-    # of board time, of which a simulated chip on a loaded machine (slower than its clock)
-    # may have made only half; a driver that dropped its buffer would give none
-    assert sum(len(k) for k in kept) >= 20
-    assert "unplugged" in page.message() or "went away" in page.message()
-    r.close()
+def test_unplug_mid_stream_keeps_the_buffered_samples(bridge, open_page):
+    board = make_board(track_seqs=True)  # it notes the seqs of what it hands the page
+    try:
+        page = open_page(bridge, board)
+        r = connected_rig(bridge, page)
+        r.start_stream(200)
+        read = r.read_for(0.5, timeout=WAIT)
+        time.sleep(0.3)  # samples pile up unread in the driver's buffer
+        board.unplug()
+        t0 = time.monotonic()
+        kept = []
+        with pytest.raises(rig.RigDisconnected, match=r"unplugged|went away"):
+            while True:
+                kept.append(r.read(timeout=0.05))
+        assert time.monotonic() - t0 < 1.0
+    finally:
+        board.close()
+    # Every sample the board had handed the page before the cable went, after the last one
+    # read, is still read: however many a loaded machine's simulated chip made in those
+    # 0.3 s (a driver that dropped its buffer would give none of them).
+    kept_seqs = np.concatenate([k["seq"] for k in kept]).tolist() if kept else []
+    chunks = [seqs for _, seqs in board.sent if seqs]
+    sent = [q for seqs in chunks for q in seqs]
+    last_read = len(sent) - 1 - sent[::-1].index(int(read["seq"][-1]))
+    after = sent[last_read + 1 :]
+    assert after, "the board sent nothing in the 0.3 s: the test saw no unread samples"
+    # (a chunk the board's pump took just as the cable went may reach the page after the
+    # unplug, and be dropped there: only that last one may be missing)
+    assert kept_seqs == after[: len(kept_seqs)], (kept_seqs[:5], after[:5])
+    assert len(after) - len(kept_seqs) <= len(chunks[-1]), (len(kept_seqs), len(after))
 
 
 @pytest.mark.tool
