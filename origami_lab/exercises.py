@@ -99,11 +99,15 @@ SIGN = Mistake("a sign", _scaled(-1.0), "the size is right but the sign is wrong
 _GENERIC = {"deg": (RADIANS_FOR_DEGREES,), "mm": (M_FOR_MM,), "m": (MM_FOR_M,), "W": (MW_FOR_W,)}
 
 
+def _turned_to(a: np.ndarray, ref) -> np.ndarray:
+    """Angles ``a`` moved by whole turns of 360° to be nearest ``ref`` [deg]."""
+    return a - 360.0 * np.round((a - ref) / 360.0)
+
+
 def _angle_wrap_close(a: np.ndarray, e: np.ndarray, rtol: float, atol: float) -> bool:
     """True if ``a`` equals ``e`` modulo 360° (but not plainly equal) [deg]."""
-    turns = np.round((a - e) / 360.0)
-    return bool(np.all(turns != 0)) and bool(
-        np.all(np.isclose(a - 360.0 * turns, e, rtol=rtol, atol=atol))
+    return bool(np.all(np.round((a - e) / 360.0) != 0)) and bool(
+        np.all(np.isclose(_turned_to(a, e), e, rtol=rtol, atol=atol))
     )
 
 
@@ -186,10 +190,11 @@ def compare(
         wrong_value = np.asarray(m.value(float(e) if e.size == 1 else e, ctx), dtype=float)
         if np.all(np.isclose(wrong_value, e, rtol=rtol, atol=atol)):
             continue  # this mistake changes nothing here: it cannot be told apart
-        scale = np.where(e != 0, np.abs(wrong_value) / np.where(e != 0, np.abs(e), 1.0), 1.0)
-        near = a  # a direction's mistake is the same whole turns of 360° off
-        if unit == "deg" and wrap:
-            near = a - 360.0 * np.round((a - wrong_value) / 360.0)
+        # atol scaled as the mistake scales the value (1 where the value is 0)
+        scale = np.divide(np.abs(wrong_value), np.abs(e), out=np.ones(np.shape(wrong_value)),
+                          where=e != 0)  # fmt: skip
+        # a direction's mistake is the same whole turns of 360° off
+        near = _turned_to(a, wrong_value) if unit == "deg" and wrap else a
         if np.all(np.isclose(near, wrong_value, rtol=rtol, atol=atol * scale)):
             if m.accept:
                 return Result("correct", f"✓ Correct: {what}{suffix}; {m.message}", m.name)

@@ -106,3 +106,20 @@ def jupyter_server_process(folder, app: str, base_url: str, *args: str, env=None
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait()
+
+
+def record_mock_take(path, seconds=1.0, *, url="mock://?seed=4&speed=max", rate_hz=100,
+                     duties=None, **record):  # fmt: skip
+    """Record ``seconds`` of a fast mock's stream to ``path`` (``duties`` on its motors
+    from the start of the take); return (the board's HELLO, the samples read meanwhile)."""
+    from origami_lab import rig
+
+    with rig.open_rig(url) as r:
+        r.start_stream(rate_hz)
+        r.read_for(0.1)
+        r.record(path, **record)
+        if duties is not None:
+            r.set_motors(duties)
+        live = r.read_for(seconds)
+        r.stop_recording()
+        return r.hello, live

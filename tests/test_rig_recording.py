@@ -12,21 +12,14 @@ import time
 
 import numpy as np
 import pytest
-from conftest import traced_peak
+from conftest import record_mock_take, traced_peak
 
 from origami_lab import rig, schedules
 from origami_lab.rig import recording, wire
 
 
 def _record(path, seconds=1.0, **kw):
-    with rig.open_rig("mock://?seed=4&speed=max") as r:
-        r.start_stream(100)
-        r.read_for(0.1)
-        r.record(path, **kw)
-        r.set_motors([0.4, 0.0, 0.2])
-        live = r.read_for(seconds)
-        r.stop_recording()
-        return r.hello, live
+    return record_mock_take(path, seconds, duties=[0.4, 0.0, 0.2], **kw)
 
 
 def test_recording_round_trip(tmp_path):
@@ -328,12 +321,7 @@ def test_a_stack_recording_replays_its_samples_in_time(tmp_path):
     (it took every SAMPLE for a three-channel one of the wrong length: none was timed, the
     replay played at once and ended saying it held no SAMPLE frame)."""
     path = tmp_path / "stack.rec"
-    with rig.open_rig("mock://?modules=2&seed=4&speed=max") as r:
-        r.start_stream(50)
-        r.read_for(0.1)
-        r.record(path)
-        r.read_for(1.0)
-        r.stop_recording()
+    record_mock_take(path, 1.0, url="mock://?modules=2&seed=4&speed=max", rate_hz=50)
     header, body = recording.read_header(path)
     n = len(recording.read_recording(path).samples)
     assert header["hello"]["n_channels"] == 6 and n > 20

@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import jupyter_server_process, require, require_tool
+from conftest import jupyter_server_process, record_mock_take, require, require_tool
 
 from origami_lab import kinematics, loopback
 from origami_lab.geometry import ManipulatorGeometry
@@ -368,15 +368,8 @@ def test_the_panels_live_plot_is_drawn_by_the_browser(page, tmp_path):
 def test_a_board_has_no_truth_in_the_legend_and_the_plot_fits_its_frame(page, tmp_path):
     """A board (here its recording) has no truth to draw: the legend does not name one.
     In a wide, short frame the plots shrink to its height: the time axis stays in view."""
-    from origami_lab import rig
-
     path = tmp_path / "take.rec"
-    with rig.open_rig("mock://?seed=4&speed=max") as r:
-        r.start_stream(50)
-        r.read_for(0.1)
-        r.record(path)
-        r.read_for(3.0)
-        r.stop_recording()
+    record_mock_take(path, 3.0, rate_hz=50)
     panel = LabPanel(url=f"replay://{path}?speed=1", viewer=False)
     try:
         assert panel.connect(), panel.message
