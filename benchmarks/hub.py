@@ -19,7 +19,9 @@ their resident memory [MB], the panel's updates per second (its ``n_steps`` coun
 in the kernel) and the viewer frames per second the browser side received. The hub and
 the proxy are reported separately.
 
-Run: python benchmarks/hub.py [--users 1 5 10] [--seconds 60]
+Run: python benchmarks/hub.py [--users 1 5 10] [--seconds 60] [--every S]
+
+``--users 1 --seconds 3600 --every 60`` gives a streaming student's memory over an hour.
 """
 
 from __future__ import annotations
@@ -490,8 +492,14 @@ class ClassFigures:
     setup_s: float  # log-ins, spawns and Run All for everybody [s]
 
 
-def run_class(n_users: int, seconds: float, workdir: Path, settle: float = 5.0) -> ClassFigures:
-    """N students log in, run notebook 06's panel and watch its viewer; measure ``seconds``."""
+def run_class(
+    n_users: int, seconds: float, workdir: Path, settle: float = 5.0, every: float | None = None
+) -> ClassFigures:
+    """N students log in, run notebook 06's panel and watch its viewer; measure ``seconds``.
+
+    With ``every`` [s], also print each student's kernel and server memory that often
+    during the window (the hour's memory curve of issue 12).
+    """
     cells = notebook_cells()
     with Hub(workdir) as hub:
         students = [Student(hub, f"student{i + 1}") for i in range(n_users)]
@@ -518,7 +526,7 @@ def run_class(n_users: int, seconds: float, workdir: Path, settle: float = 5.0) 
             cpu0 = {k: cpu_seconds(v) for k, v in procs.items()}
             kcpu0 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
             hub0, m0, w0 = cpu_seconds(hub_procs), psutil.cpu_times(), time.monotonic()
-            time.sleep(seconds)
+            _watch_memory(procs, w0 + seconds, every)
             w1, m1, hub1 = time.monotonic(), psutil.cpu_times(), cpu_seconds(hub_procs)
             cpu1 = {k: cpu_seconds(v) for k, v in procs.items()}
             kcpu1 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
@@ -562,6 +570,19 @@ def run_class(n_users: int, seconds: float, workdir: Path, settle: float = 5.0) 
                 s.close()
 
 
+def _watch_memory(procs: dict[str, list[psutil.Process]], until: float, every: float | None):
+    """Sleep until ``until`` (monotonic); every ``every`` s print each student's memory."""
+    t0 = time.monotonic()
+    while (left := until - time.monotonic()) > 0:
+        time.sleep(min(every or left, left))
+        if every:
+            mem = "  ".join(
+                f"{name} kernel {rss_mb(kernel):5.1f} MB, server {rss_mb([server]):5.1f} MB"
+                for name, (server, *kernel) in procs.items()
+            )
+            print(f"  t = {time.monotonic() - t0:6.0f} s  {mem}", flush=True)
+
+
 def report(fig: ClassFigures) -> str:
     """The figures as a few lines of text."""
     n = len(fig.users)
@@ -596,6 +617,7 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--users", type=int, nargs="+", default=[1, 5, 10], help="class sizes N")
     p.add_argument("--seconds", type=float, default=60.0, help="measured window per N [s]")
+    p.add_argument("--every", type=float, help="print each student's memory every S s")
     a = p.parse_args(argv)
     print(
         f"JupyterHub on 127.0.0.1, notebook 06's panel streaming {RIG_URL} per student, "
@@ -603,7 +625,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     for n in a.users:
         with tempfile.TemporaryDirectory(prefix=f"hub{n}-") as tmp:
-            print(report(run_class(n, a.seconds, Path(tmp))), flush=True)
+            print(report(run_class(n, a.seconds, Path(tmp), every=a.every)), flush=True)
 
 
 if __name__ == "__main__":
