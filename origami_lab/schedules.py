@@ -106,8 +106,9 @@ def _describe(profile, **fields) -> dict:
 
 
 def _check_positive(name: str, value: float, unit: str) -> None:
-    if not value > 0:
-        raise ValueError(f"{name} must be positive, got {value!r} {unit}")
+    if not 0 < value < np.inf:
+        what = "finite" if value == np.inf else "positive"
+        raise ValueError(f"{name} must be {what}, got {value!r} {unit}")
 
 
 def cyclic(
@@ -327,7 +328,20 @@ def _check_reach(path: TipPath, stack) -> None:
         raise ValueError(
             f"{path.name}: the tip target at t = {path.times[i]:.2f} s, "
             f"({', '.join(f'{x * 1e3:.1f}' for x in path.points[i])}) mm, is out of reach. {why}"
+            + _other_geometry_hint(path, stack)
         )
+
+
+def _other_geometry_hint(path: TipPath, stack) -> str:
+    """A hint when ``path`` starts at rest but not at ``stack``'s rest tip: it was made
+    for another geometry (a student gave ``geometry=`` to the schedule, not to the path)."""
+    start, rest = path.points[0], np.array([0.0, 0.0, stack.rest_height])
+    if path.lead_in <= 0 or np.allclose(start, rest, atol=1e-6) or np.any(start[:2]):
+        return ""
+    return (
+        f"; the path starts from a rest tip at {start[2] * 1e3:.1f} mm, this geometry's is at "
+        f"{rest[2] * 1e3:.1f} mm: make the path for the same geometry (geometry=…)."
+    )
 
 
 def _outside_travel(lengths: np.ndarray, m: ManipulatorGeometry) -> np.ndarray:
@@ -525,7 +539,10 @@ def tendon_schedule(
         for ti, target in zip(t, path.targets(t), strict=True):
             res = kinematics.inverse_kinematics(target, stack, initial=cfg)
             if not res.reachable:
-                raise ValueError(f"{path.name}: the tip target at t = {ti:.2f} s: {res.reason}")
+                raise ValueError(
+                    f"{path.name}: the tip target at t = {ti:.2f} s: {res.reason}"
+                    + _other_geometry_hint(path, stack)
+                )
             rows.append(res.lengths)
             cfg = res.config
         lengths = np.array(rows)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -85,6 +87,9 @@ def test_polyline_goes_through_its_points_at_its_speed():
         (lambda: schedules.polyline([[0, 0, 0.13]]), r"points must be \(K ≥ 2, 3\)"),
         (lambda: schedules.polyline([[0, 0, 0.13]] * 2), "points 1 and 2 are the same"),
         (lambda: schedules.circle().sample(0), "rate_hz must be positive"),
+        (lambda: schedules.circle(frequency=np.inf), "frequency must be finite, got inf Hz"),
+        (lambda: schedules.cyclic(frequency=np.inf), "frequency must be finite, got inf Hz"),
+        (lambda: schedules.circle(cycles=np.nan), "cycles must be positive, got nan"),
     ],
 )
 def test_tip_paths_refuse_what_cannot_be_run(make, message):
@@ -189,3 +194,19 @@ def test_estimate_delay_is_the_streaming_filters():
     y = est.streaming_filter().process(np.stack([t] * 3, -1))[:, 0]
     assert t[-1] - y[-1] == pytest.approx(delay, rel=1e-3)
     assert experiments.estimate_delay(Estimator(paper_chain(), est.maps, G, cutoff_hz=None)) == 0
+
+
+@pytest.mark.parametrize(
+    "other", [dataclasses.replace(G, rest_length=0.12), StackGeometry.uniform(2)]
+)
+def test_a_path_made_for_another_geometry_says_so(other):
+    """A student's slip: geometry= given to the schedule but not to the path."""
+    with pytest.raises(ValueError, match=r"this geometry's is at .* make the path for the same"):
+        schedules.tendon_schedule(schedules.circle(), other, rate_hz=2.0)
+    schedules.tendon_schedule(schedules.circle(geometry=other), other, rate_hz=2.0)
+
+
+def test_a_path_out_of_reach_of_its_own_geometry_gets_no_such_hint():
+    with pytest.raises(ValueError, match="out of reach") as e:
+        schedules.tendon_schedule(schedules.circle(radius=0.05), G)
+    assert "same geometry" not in str(e.value)
