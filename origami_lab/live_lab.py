@@ -54,10 +54,16 @@ from origami_lab import experiments, kinematics
 from origami_lab.calibration import TendonMaps
 from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.reconstruction import Estimator, StreamingReconstructor, Trajectory
-from origami_lab.rig import RigDisconnected, RigError, RigTimeout, open_rig
+from origami_lab.rig import RigDisconnected, RigError, RigTimeout, open_rig, protocol_replay
 from origami_lab.rig.driver import HOLD_S
 
 _SLACK = 1e-12  # [m] a ΔL this close to the reach interval's edge still counts as inside
+
+HISTORY_ROW_S = 0.1
+"""Board time [s] one row of :meth:`LiveLab.history` stands for at most: a step that reads
+a longer block (a ``replay://?speed=max`` hands out a few seconds of a recording at
+once, a loop that fell behind reads what piled up) adds a row per this much of it, so a
+fast replay draws its curves instead of a point per step."""
 
 
 class RateLimiter:
@@ -317,6 +323,16 @@ def plot_history(history: dict, geometry: ManipulatorGeometry | None = None, *, 
 # ----------------------------------------------------------------------------- the lab
 
 
+def plays_a_recording(rig) -> bool:
+    """True when ``rig`` plays a recording back (``replay://``), not a rig that listens.
+
+    A recording streams what it holds whether asked or not, ignores commands and ends:
+    :meth:`LiveLab.start` keeps the samples it has sent (they are the take), and its end
+    is an end, not a lost cable.
+    """
+    return isinstance(getattr(rig, "serial", None), protocol_replay.Serial)
+
+
 class Tick(NamedTuple):
     """What one :meth:`LiveLab.step` read and did."""
 
@@ -329,6 +345,9 @@ class Tick(NamedTuple):
     ``config``, ``tip`` (3,)), or None off a simulated rig. For scoring and ghosts only."""
     duties: np.ndarray | None
     """Duties sent this tick, (n,) in [−1, 1]; None when no command went out."""
+    rows: int = 1
+    """Rows this tick added to :meth:`LiveLab.history` (its newest ``rows``): one per
+    :data:`HISTORY_ROW_S` of the block, at least one; 0 when the rig was lost."""
 
 
 class LiveLab:
@@ -455,6 +474,7 @@ class LiveLab:
         self.message = ""
         self.level = "info"
         self.n_steps = 0
+        self._played: list = [0, None, None]  # samples read since start, first and last t [s]
         self._live = StreamingReconstructor(estimator)
         self._limiter = RateLimiter(command_interval)
         self._history: deque = deque(maxlen=20_000)
@@ -565,12 +585,25 @@ class LiveLab:
         self._changed()
 
     def _lost(self, err: Exception) -> None:
-        """The rig went away mid-stream (called under the lock)."""
+        """The rig went away mid-stream (called under the lock); a recording ended."""
         rig, self.rig = self.rig, None
         self.streaming = False
         if rig is not None:
             rig.close()
-        self.say(f"Lost the rig: {err}. Check the cable, then Connect again.", "error")
+        if rig is not None and plays_a_recording(rig):
+            n, t0, t1 = self._played
+            played = (
+                f"played {n} samples, {t1 - t0:.1f} s of board time; history() and the plot "
+                "keep them"
+                if n
+                else "no sample was played"
+            )
+            self.say(
+                f"End of the recording {rig.port}: {played}. Connect again to play it again.",
+                "info",
+            )
+        else:
+            self.say(f"Lost the rig: {err}. Check the cable, then Connect again.", "error")
         self._changed()
 
     def start(self) -> bool:
@@ -585,9 +618,15 @@ class LiveLab:
                 return False
             self._live.reset()
             self._history.clear()
+            self._played = [0, None, None]
+            recording = plays_a_recording(self.rig)
             try:
-                self.rig.read()  # drop what is left of an earlier stream
-                self.rig.start_stream(int(self.rate_hz))
+                if not recording:
+                    # drop what is left of an earlier stream; a recording's samples are the
+                    # take itself (at speed=max this read would play a short one whole), and
+                    # it streams what it holds whether asked or not
+                    self.rig.read()
+                    self.rig.start_stream(int(self.rate_hz))
             except RigDisconnected as e:
                 self._lost(e)
                 return False
@@ -595,7 +634,14 @@ class LiveLab:
                 self.say(f"Cannot stream: {e}", "error")
                 return False
             self.streaming = True
-        self.say("Streaming: move a slider to set a target.", "ok")
+        if recording:
+            self.say(
+                "Playing the recording: the estimate of what it holds. Motor commands go "
+                "nowhere (a recording cannot be steered).",
+                "ok",
+            )
+        else:
+            self.say("Streaming: move a slider to set a target.", "ok")
         self._changed()
         return True
 
@@ -768,6 +814,10 @@ class LiveLab:
             part = self._live.process(block)
             self.estimate = part
             self.n_steps += 1
+            played = self._played
+            played[0] += len(block)
+            played[1] = float(block["t"][0]) if played[1] is None else played[1]
+            played[2] = float(block["t"][-1])
             truth = self.rig.truth()
             duties = None
             if self.target is not None and self._limiter.ready(float(block["t"][-1])):
@@ -778,28 +828,36 @@ class LiveLab:
                     self.rig.set_motors(duties, hold=max(HOLD_S, 4 * self._limiter.interval))
                 except RigDisconnected as e:
                     self._lost(e)
-                    return Tick(part, block, truth, None)
+                    return Tick(part, block, truth, None, 0)
                 self.duties = duties
-            self._remember(part, truth)
-        return Tick(part, block, truth, duties)
+            rows = self._remember(part, truth)
+        return Tick(part, block, truth, duties, rows)
 
-    def _remember(self, part: Trajectory, truth) -> None:
-        nan_n, nan3 = np.full(self.n_tendons, np.nan), np.full(3, np.nan)
-        row = (
-            part.t[-1],
-            part.lengths[-1],
-            nan_n if self.target is None else self.target,
-            nan_n if truth is None else truth.lengths,
-            part.tip[-1],
-            nan3 if truth is None else truth.tip,
-        )
-        self._history.append(row)
-        t_min = part.t[-1] - self.history_window
+    def _remember(self, part: Trajectory, truth) -> int:
+        """History rows of the block just read: its last sample, and one per
+        :data:`HISTORY_ROW_S` before it in a longer block; returns how many."""
+        t = np.asarray(part.t)
+        bins = np.floor((t[-1] - t) / HISTORY_ROW_S)
+        keep = np.flatnonzero(np.append(bins[:-1] != bins[1:], True))  # each bin's last
+        target = np.full(self.n_tendons, np.nan) if self.target is None else self.target
+        true_lengths = np.full((len(keep), self.n_tendons), np.nan)
+        true_tip = np.full((len(keep), 3), np.nan)
+        if truth is not None:
+            true_lengths[-1], true_tip[-1] = truth.lengths, truth.tip
+            if len(keep) > 1:  # the plant's state at the earlier rows' board times
+                earlier = self.rig.truth(t[keep[:-1]])
+                true_lengths[:-1], true_tip[:-1] = earlier.lengths, earlier.tip
+        for j, i in enumerate(keep):
+            row = (t[i], part.lengths[i], target, true_lengths[j], part.tip[i], true_tip[j])
+            self._history.append(row)
+        t_min = t[-1] - self.history_window
         while self._history and self._history[0][0] < t_min:
             self._history.popleft()
+        return len(keep)
 
     def history(self, last: int | None = None) -> dict[str, np.ndarray]:
-        """The last ``history_window`` seconds of steps, one row per step that read samples.
+        """The last ``history_window`` seconds of steps, one row per step that read samples
+        (and one per :data:`HISTORY_ROW_S` of board time in a longer block).
 
         Keys: ``t`` board time [s] (N,); ``lengths`` the estimate, ``target`` (NaN
         without one), ``true_lengths`` (NaN off a simulated rig) [m] (N, n_tendons);

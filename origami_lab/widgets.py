@@ -699,7 +699,7 @@ class LabPanel:
             if self.rig is None:  # lost while sending the command
                 return tick.part
             self._draw(tick.part, tick.truth)
-            self._plot_server.plot_rows(_plot_rows(self.lab.history(last=1)))
+            self._plot_server.plot_rows(_plot_rows(self.lab.history(last=tick.rows)))
             now = time.monotonic()
             if now - self._last_readout >= self.readout_interval:
                 self._last_readout = now

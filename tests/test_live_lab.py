@@ -6,15 +6,26 @@ step reads 50 ms of the board's time); nothing here needs ipywidgets.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
+from conftest import record_mock_take
 
 from origami_lab import bridge, kinematics
 from origami_lab.geometry import ManipulatorGeometry, StackGeometry, even_tendon_angles
-from origami_lab.live_lab import LiveLab, mock_calibration, out_of_reach, reach_interval
+from origami_lab.live_lab import (
+    HISTORY_ROW_S,
+    LiveLab,
+    mock_calibration,
+    out_of_reach,
+    reach_interval,
+)
+from origami_lab.reconstruction import StreamingReconstructor
+from origami_lab.rig.recording import read_recording
 
 G = ManipulatorGeometry()
 STEP_S = 0.05  # board time one step() reads from a speed=max mock
@@ -154,6 +165,62 @@ def test_a_rig_lost_mid_stream_is_a_message(make_lab):
     run(lab, 2.0)
     assert lab.rig is None and not lab.streaming
     assert lab.message.startswith("Lost the rig") and lab.level == "error"
+
+
+def play_to_the_end(lab, steps=200):
+    """Step ``lab`` until its recording ends; the ticks that read samples."""
+    ticks = []
+    for _ in range(steps):
+        tick = lab.step()
+        if tick is not None:
+            ticks.append(tick)
+        if lab.rig is None:
+            return ticks
+    raise AssertionError(f"the recording did not end in {steps} steps: {lab.message}")
+
+
+def test_a_short_recording_at_speed_max_plays_whole_into_the_history(make_lab, tmp_path):
+    """start() used to drop what the driver had read, and at speed=max that read played
+    a 1 s take whole: the history stayed empty and the end read "Lost the rig"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 1.0, duties=[0.4, 0.0, 0.2])
+    samples = read_recording(path, progress=False).samples
+    lab = make_lab(url=f"replay://{path}?speed=max")
+    started = lab.message, lab.level
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == len(samples)  # every sample, none dropped
+    h = lab.history()
+    assert len(h["t"]) == sum(t.rows for t in ticks)
+    assert h["t"][0] - samples["t"][0] < HISTORY_ROW_S and h["t"][-1] == samples["t"][-1]
+    assert np.diff(h["t"]).max() <= HISTORY_ROW_S + 0.011  # curves, not a point per step
+    whole = StreamingReconstructor(lab.estimator).process(samples)  # the take read at once
+    np.testing.assert_allclose(h["lengths"][-1], whole.lengths[-1], atol=1e-9)
+    assert np.isnan(h["true_lengths"]).all()  # a recording carries no truth
+    # what it said: a recording plays, and its end is the recording's, not a lost cable
+    assert started[0].startswith("Playing the recording") and started[1] == "ok", started
+    assert lab.level == "info" and not lab.streaming, lab.message
+    assert re.fullmatch(
+        rf"End of the recording replay://.*: played {len(samples)} samples, 1\.0 s of "
+        r"board time; history\(\) and the plot keep them\. Connect again to play it again\.",
+        lab.message,
+    ), lab.message
+
+
+def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
+    """At speed=1 the driver reads a replay from the moment it opens: a take shorter
+    than the wait before Start is wholly buffered, and its port already closed."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 0.5)
+    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
+    end = time.monotonic() + 30.0
+    while lab.rig.stats["connected"] and time.monotonic() < end:  # played to its end
+        time.sleep(0.05)
+    assert not lab.rig.stats["connected"]
+    assert lab.start(), lab.message
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == len(read_recording(path, progress=False).samples)
+    assert len(lab.history()["t"]) >= 0.4 / HISTORY_ROW_S
+    assert lab.message.startswith("End of the recording") and "played" in lab.message
 
 
 def test_messages_and_state_changes_reach_the_callbacks(maps):

@@ -18,6 +18,7 @@ import time
 import numpy as np
 import pytest
 import tornado.websocket
+from conftest import record_mock_take
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -570,6 +571,23 @@ def test_updater_stops_when_the_rig_is_lost(make_panel):
     panel.start_streaming()
     assert wait_for(lambda: not panel.updating)
     assert panel.message.startswith("Lost the rig") and updater_threads() == []
+
+
+def test_a_short_recording_at_speed_max_fills_the_plot_and_says_it_ended(make_panel, tmp_path):
+    """A 1 s take played as fast as read: it used to leave an empty plot and "Lost the
+    rig ... Check the cable"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 1.0, duties=[0.4, 0.0, 0.2])
+    panel = make_panel(url=f"replay://{path}?speed=max", stream=False, viewer=False)
+    assert panel.connect(), panel.message
+    panel.start_streaming()
+    assert wait_for(lambda: not panel.updating)
+    h = panel.history()
+    assert len(h["t"]) >= 8 and h["t"][-1] - h["t"][0] >= 0.8  # the whole take, not a point
+    _, rows = asyncio.run(_plot_messages(plot_socket(panel), lambda r: len(r) >= len(h["t"])))
+    np.testing.assert_allclose(rows[:, 0], h["t"], rtol=1e-6)  # the browser has them all
+    assert panel.message.startswith("End of the recording") and "1.0 s" in panel.message
+    assert "Lost the rig" not in panel.status.value and panel.start_button.disabled
 
 
 def test_history_holds_one_row_per_tick(make_panel):
