@@ -34,6 +34,11 @@ is told by :func:`stack_out_of_reach`, module by module and tendon by tendon thr
 modules below) or a tip target, solved by the stack's damped-least-squares inverse
 kinematics (:meth:`LiveLab.set_tip`), and the loop runs on all of its tendons at once.
 
+A recording (``replay://PATH``) plays through the same loop: :meth:`LiveLab.start` keeps
+what it has already sent (the take itself), a fast replay's long blocks still give a
+history row per :data:`HISTORY_ROW_S`, and its end is said as the recording's end
+(:func:`plays_a_recording`), not as a lost cable.
+
 Also here: :func:`reach_interval` (the ΔL that keeps a bend within the tendons' travel),
 :func:`out_of_reach` (why a configuration cannot be reached, in words),
 :func:`mock_calibration` (the mock's length maps, the paper's way) and
