@@ -54,6 +54,7 @@ Beyond the paper (issue 14, its next steps):
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -102,7 +103,7 @@ def _check_n_links(n_links) -> int:
 
 def _check_positive_tendons(lengths: np.ndarray, what: str) -> None:
     bad = ~(lengths > 0)  # also catches NaN
-    if np.any(bad):
+    if bad.any():
         idx = np.argwhere(bad)[0]
         value = lengths[tuple(idx)]
         where = f" at index {tuple(int(i) for i in idx[:-1])}" if lengths.ndim > 1 else ""
@@ -119,6 +120,10 @@ def _config_arrays(cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             f"tendons_to_config(lengths, d) first (got {type(cfg).__name__} {np.shape(cfg)})"
         )
     L, phi, theta = (np.asarray(x, dtype=float) for x in cfg)
+    if L.ndim == phi.ndim == theta.ndim == 0:  # one configuration (a live frame): floats
+        l, p, t = float(L), float(phi), float(theta)
+        if 0 < l < math.inf and -math.inf < p < math.inf and 0 <= t < math.inf:
+            return L, phi, theta
     checks = (
         ("L", L, L > 0, "positive and finite [m]"),
         ("phi", phi, np.isfinite(phi), "finite [rad]"),
@@ -126,7 +131,7 @@ def _config_arrays(cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     )
     for name, x, ok, expected in checks:
         bad = ~(ok & np.isfinite(x))
-        if np.any(bad):
+        if bad.any():
             value = x[bad].flat[0] if x.ndim else x
             raise ValueError(f"Config.{name} must be {expected}, got {float(value):.6g}")
     return L, phi, theta
@@ -192,9 +197,10 @@ def tendons_to_config(lengths, d, *, angles=None) -> Config:
     d, beta = _layout(d, lengths.shape[-1], angles)
     # Fitted to the deviations from the mean, so that equal lengths give a = b = 0 exactly
     # (the fit's rows for a and b sum to zero only up to rounding): straight, never NaN.
-    mean = lengths.mean(axis=-1, keepdims=True)
-    L, a, b = np.moveaxis((lengths - mean) @ _fit_matrix(tuple(beta.tolist())).T, -1, 0)
-    L = L + mean[..., 0]
+    # (the sum over n is np.mean's own arithmetic, without its wrapper)
+    mean = lengths.sum(axis=-1, keepdims=True) / lengths.shape[-1]
+    fit = (lengths - mean) @ _fit_matrix(tuple(beta.tolist())).T
+    L, a, b = fit[..., 0] + mean[..., 0], fit[..., 1], fit[..., 2]
     theta = np.hypot(a, b) / d
     _check_turn(theta, d)
     return Config(L, np.arctan2(b, a), theta)
@@ -207,8 +213,10 @@ def _checked_lengths(lengths) -> np.ndarray:
             f"tendon lengths need a last axis of 3 or more (one per tendon), "
             f"got shape {lengths.shape}"
         )
+    if ((lengths > 0) & (lengths < np.inf)).all():  # the usual case: one pass, no message
+        return lengths
     _check_positive_tendons(lengths, "tendon lengths")
-    if not np.all(np.isfinite(lengths)):
+    if not np.isfinite(lengths).all():
         raise ValueError(
             f"tendon lengths must be finite, got {lengths[~np.isfinite(lengths)][0]} m"
         )
@@ -216,7 +224,7 @@ def _checked_lengths(lengths) -> np.ndarray:
 
 
 def _check_turn(theta: np.ndarray, d: float) -> None:
-    if np.any(theta > 2 * np.pi):  # more than a full turn: a unit slip, not a bend
+    if (theta > 2 * np.pi).any():  # more than a full turn: a unit slip, not a bend
         raise ValueError(
             f"these tendon lengths bend the tube by θ = {float(np.max(theta)):.4g} rad, more "
             f"than a full turn, with d = {d:g} m: lengths and d must both be in metres"
@@ -309,7 +317,14 @@ def tip_position(cfg: Config, n_links: int) -> np.ndarray:
     half = 0.5 * theta
     chord = (L / n) * _sin_ratio(n, half / n)
     s = chord * np.sin(half)
-    return np.stack([s * np.cos(phi), s * np.sin(phi), chord * np.cos(half)], axis=-1)
+    return _xyz(s * np.cos(phi), s * np.sin(phi), chord * np.cos(half))
+
+
+def _xyz(x, y, z) -> np.ndarray:
+    """``np.stack([x, y, z], axis=-1)``; three scalars straight into a (3,) array."""
+    if np.ndim(x) == np.ndim(y) == np.ndim(z) == 0:
+        return np.array([x, y, z], dtype=float)
+    return np.stack([x, y, z], axis=-1)
 
 
 def tip_position_sum(cfg: Config, n_links: int) -> np.ndarray:
@@ -341,7 +356,7 @@ def arc_tip_position(cfg: Config) -> np.ndarray:
     half = 0.5 * theta
     chord = L * _sinc(half)
     s = chord * np.sin(half)
-    return np.stack([s * np.cos(phi), s * np.sin(phi), chord * np.cos(half)], axis=-1)
+    return _xyz(s * np.cos(phi), s * np.sin(phi), chord * np.cos(half))
 
 
 #: Below this |x|, sinc uses its series 1 − x²/6. The first omitted term bounds the
@@ -358,6 +373,8 @@ def _sinc(x):
     truncation error's bound.
     """
     x = np.asarray(x, dtype=float)
+    if x.ndim == 0:  # one value (a live frame): no masks
+        return 1.0 - x * x / 6.0 if abs(float(x)) < _SINC_SERIES_BELOW else np.sin(x) / x
     small = np.abs(x) < _SINC_SERIES_BELOW
     safe = np.where(small, 1.0, x)
     return np.where(small, 1.0 - x * x / 6.0, np.sin(safe) / safe)
@@ -391,10 +408,10 @@ def backbone(cfg: Config, n_links: int) -> np.ndarray:
     # Origin j: (L/n)·(sin(ja)/sin a)·(cos φ sin(ja), sin φ sin(ja), cos(ja)).
     reach = (L / n) * _sin_ratio(j, a)
     sp, cp = np.sin(phi), np.cos(phi)
-    s = reach * np.sin(j * a)
-    origin = np.stack([s * cp, s * sp, reach * np.cos(j * a)], axis=-1)
-    shape = np.broadcast_shapes(origin.shape[:-1])
-    frames = np.zeros((*shape, 4, 4))
+    ja = j * a
+    s = reach * np.sin(ja)
+    origin = np.stack([s * cp, s * sp, reach * np.cos(ja)], axis=-1)
+    frames = np.zeros((*origin.shape[:-1], 4, 4))
     _tilt_into(frames, sp, cp, alpha)
     frames[..., :3, 3] = origin
     frames[..., 3, 3] = 1.0
@@ -406,15 +423,16 @@ def _tilt_into(frames: np.ndarray, sp, cp, alpha) -> None:
     k = (−sin φ, cos φ, 0) (Rodrigues), = Rz(φ)·Ry(alpha)·Rz(−φ); ``sp, cp`` = sin φ, cos φ."""
     ca, sa = np.cos(alpha), np.sin(alpha)
     one = 1.0 - ca
+    cross = -sp * cp * one  # the matrix is symmetric but for its sin(alpha) terms
     frames[..., 0, 0] = ca + sp * sp * one
-    frames[..., 0, 1] = -sp * cp * one
-    frames[..., 0, 2] = cp * sa
-    frames[..., 1, 0] = -sp * cp * one
+    frames[..., 0, 1] = cross
+    frames[..., 1, 0] = cross
     frames[..., 1, 1] = ca + cp * cp * one
-    frames[..., 1, 2] = sp * sa
-    frames[..., 2, 0] = -cp * sa
-    frames[..., 2, 1] = -sp * sa
     frames[..., 2, 2] = ca
+    frames[..., 0, 2] = cp * sa
+    frames[..., 1, 2] = sp * sa
+    frames[..., 2, 0] = -frames[..., 0, 2]
+    frames[..., 2, 1] = -frames[..., 1, 2]
 
 
 def tendon_paths(cfg: Config, geometry: ManipulatorGeometry) -> np.ndarray:
