@@ -89,7 +89,7 @@ def _positive(name: str, value: float, unit: str) -> float:
 def _resistance(r_x) -> np.ndarray:
     r = np.asarray(r_x, dtype=float)
     bad = ~(r >= 0)  # NaN too
-    if np.any(bad):
+    if bad.any():
         raise ValueError(f"thread resistance r_x must be >= 0 Ω, got {float(r[bad].flat[0])} Ω")
     return r
 
@@ -162,7 +162,7 @@ class WheatstoneBridge:
         """
         m = (self.v_a - np.asarray(v_out, dtype=float)) / self.v_in  # = V_B / V_in
         bad = ~((m > 0) & (m <= 1))
-        if np.any(bad):
+        if bad.any():
             v = np.broadcast_to(np.asarray(v_out, dtype=float), m.shape)[bad].flat[0]
             raise ValueError(
                 f"bridge output {v!r} V is impossible for this bridge: expected "
@@ -361,13 +361,12 @@ class ADC:
 
     def volts(self, counts) -> np.ndarray:
         """Input voltage [V] at the middle of the step of ``counts`` (may be averaged)."""
+        v_min, lsb, lo, hi = self._steps
         c = np.asarray(counts, dtype=float)
-        if np.any((c < self.code_min) | (c > self.code_max)):
-            bad = c[(c < self.code_min) | (c > self.code_max)].flat[0]
-            raise ValueError(
-                f"{self.name} counts must lie in [{self.code_min}, {self.code_max}], got {bad!r}"
-            )
-        return self.v_min + (c - self.code_min + 0.5) * self.lsb
+        out = (c < lo) | (c > hi)
+        if out.any():
+            raise ValueError(f"{self.name} counts must lie in [{lo}, {hi}], got {c[out].flat[0]!r}")
+        return v_min + (c - lo + 0.5) * lsb
 
 
 # --------------------------------------------------------------------------- chain

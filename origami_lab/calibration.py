@@ -57,6 +57,7 @@ import math
 import numbers
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -374,6 +375,16 @@ def _floats(values, name: str, lo: int, hi: int) -> tuple[float, ...]:
     return tuple(_number(v, f"{name}[{i}]") for i, v in enumerate(values))
 
 
+def _horner(x, coef):
+    """``Σ coef[k] x^k`` by Horner's rule, the arithmetic of numpy's ``polyval`` (same
+    numbers), without its per-call set-up; a coefficient may be an array broadcasting
+    with ``x`` (one per tendon: :class:`TendonMaps`)."""
+    y = coef[-1] + x * 0
+    for c in coef[-2::-1]:
+        y = c + y * x
+    return y
+
+
 @dataclass(frozen=True)
 class LengthMap:
     """Resistance → length: ``l = Σ coef[k] x^k`` with ``x = (R − r_center) / r_scale``.
@@ -455,12 +466,12 @@ class LengthMap:
 
     def __call__(self, r) -> np.ndarray:
         """Length [m] for resistance ``r`` [Ω], any shape."""
-        return np.polynomial.polynomial.polyval(self.normalize(r), self.coef)
+        return _horner(self.normalize(r), self.coef)
 
     def slope(self, r) -> np.ndarray:
         """Sensitivity ``dl/dR`` [m/Ω] at ``r`` [Ω]."""
         deriv = np.polynomial.polynomial.polyder(self.coef)
-        return np.polynomial.polynomial.polyval(self.normalize(r), deriv) / self.r_scale
+        return _horner(self.normalize(r), tuple(deriv)) / self.r_scale
 
     def in_range(self, r) -> np.ndarray:
         """True where ``r`` lies inside the calibration range ``r_range``."""
@@ -897,7 +908,21 @@ class TendonMaps:
         r = np.asarray(r, dtype=float)
         if r.ndim == 0 or r.shape[-1] != len(self.maps):
             raise ValueError(f"resistances must have shape (..., {len(self.maps)}), got {r.shape}")
-        return np.stack([m(r[..., i]) for i, m in enumerate(self.maps)], axis=-1)
+        if self._columns is None:
+            return np.stack([m(r[..., i]) for i, m in enumerate(self.maps)], axis=-1)
+        center, scale, coef = self._columns
+        return _horner((r - center) / scale, coef)
+
+    @cached_property
+    def _columns(self) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]] | None:
+        """Every map's ``r_center``, ``r_scale`` (n,) and coefficients (one (n,) array per
+        power), so that all tendons are evaluated at once, each by its own map with the
+        same arithmetic; None when the maps' degrees differ."""
+        if len({m.degree for m in self.maps}) != 1:
+            return None
+        center = np.array([m.r_center for m in self.maps])
+        scale = np.array([m.r_scale for m in self.maps])
+        return center, scale, tuple(np.array([m.coef for m in self.maps]).T)
 
     @property
     def r2(self) -> tuple[float, ...]:

@@ -95,18 +95,21 @@ def _sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray) -> tuple[np.ndarray
 
         return signal.sosfilt(sos, x, axis=0, zi=zi)
     columns = np.asarray(x, dtype=float).T.tolist()
-    zf = np.array(zi, dtype=float)
-    for c, col in enumerate(columns):
-        for s, (b0, b1, b2, _, a1, a2) in enumerate(sos.tolist()):
-            z0, z1 = float(zf[s, 0, c]), float(zf[s, 1, c])
+    sections = np.asarray(sos, dtype=float).tolist()
+    # the state as [channel][section] = [z0, z1], Python floats like the samples
+    state = np.asarray(zi, dtype=float).transpose(2, 0, 1).tolist()
+    for col, zc in zip(columns, state, strict=True):
+        for (b0, b1, b2, _, a1, a2), z in zip(sections, zc, strict=True):
+            z0, z1 = z
             for n, xn in enumerate(col):
                 yn = b0 * xn + z0
                 z0 = b1 * xn - a1 * yn + z1
                 z1 = b2 * xn - a2 * yn
                 col[n] = yn
-            zf[s, 0, c], zf[s, 1, c] = z0, z1
+            z[:] = z0, z1
     y = np.array(columns, dtype=float).T.reshape(x.shape)
-    return y, zf
+    zf = np.array(state, dtype=float).reshape(len(columns), len(sections), 2)
+    return y, zf.transpose(1, 2, 0)
 
 
 def _sosfiltfilt(sos: np.ndarray, x: np.ndarray, axis: int) -> np.ndarray:

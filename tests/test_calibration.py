@@ -353,6 +353,31 @@ def test_tendon_maps_apply_each_map_along_the_last_axis():
         maps(r[:, :2])
 
 
+@pytest.mark.parametrize("degrees", [(3, 3, 3), (3, 1, 2)])
+def test_tendon_maps_give_each_maps_own_numbers_whether_their_degrees_agree_or_not(degrees):
+    """All tendons at once (maps of one degree) or map by map: the numbers of each map
+    called alone, bit for bit, and of numpy's polyval to rounding."""
+    r, _, _ = _three_tendons()
+    maps = TendonMaps(
+        tuple(
+            LengthMap(
+                coef=tuple(0.1 / (k + 1) ** 2 for k in range(deg + 1)),
+                r_center=10.0 + i,
+                r_scale=0.5 + i,
+                r_range=(9.0, 12.0),
+            )
+            for i, deg in enumerate(degrees)
+        )
+    )
+    for rows in (r, r[0], r.reshape(8, 10, 3)):
+        own = np.stack([m(rows[..., i]) for i, m in enumerate(maps.maps)], axis=-1)
+        assert maps(rows).tobytes() == own.tobytes()
+        for i, m in enumerate(maps.maps):
+            x = (rows[..., i] - m.r_center) / m.r_scale
+            np.testing.assert_allclose(m(rows[..., i]), np.polynomial.polynomial.polyval(x, m.coef),
+                                       rtol=1e-15)  # fmt: skip
+
+
 def test_tendon_maps_fit_recovers_each_tendon():
     r, l, truth = _three_tendons()
     maps = TendonMaps.fit(r, l, r0=R0)
