@@ -533,6 +533,7 @@ class Decoder:
         self._table = message_table(self.n_channels)
         self._by_code = {m.code: m for m in self._table.values()}
         self._sample = self._table["SAMPLE"]
+        self._foreign_flags = 0xFFFF ^ flag_mask(self.n_channels)  # bits no SAMPLE may carry
         self.dtype = self._sample.dtype()
         """The :func:`frame_dtype` of the SAMPLE payloads handed out now."""
 
@@ -693,26 +694,29 @@ class Decoder:
             return np.ones(n, dtype=bool), {}
         s = np.frombuffer(b"".join(payloads), dtype=self.dtype)
         motors = s["motors"].astype(np.int32)
-        ok = np.all(np.abs(motors) <= DUTY_FULL_SCALE, axis=1)
-        ok &= (s["flags"] & (0xFFFF ^ flag_mask(self.n_channels))) == 0
+        ok = (np.abs(motors) <= DUTY_FULL_SCALE).all(axis=1)
+        ok &= (s["flags"] & self._foreign_flags) == 0
         period = 1e6 / DEFAULT_RATE_MIN_HZ
         if self._limits is not None:
             bits, n_ch, period = self._limits
-            ok &= np.all(s["counts"] < (1 << bits), axis=1)
-            ok &= ~np.any(s["counts"][:, n_ch:], axis=1) & ~np.any(motors[:, n_ch:], axis=1)
-        self.stats["implausible_samples"] += int(n - ok.sum())
-        idx = np.flatnonzero(ok)
-        t = s["t_us"][idx].astype(np.int64)
-        q = s["seq"][idx].astype(np.int64)
+            ok &= (s["counts"] < (1 << bits)).all(axis=1)
+            if n_ch < self.n_channels:  # (a HELLO sets both: the frames have no more)
+                ok &= ~s["counts"][:, n_ch:].any(axis=1) & ~motors[:, n_ch:].any(axis=1)
+        n_ok = int(ok.sum())
+        self.stats["implausible_samples"] += n - n_ok
         released: dict[int, bytes] = {}
-        if not len(idx):
+        if not n_ok:
             return ok, released
-        if self._suspect is None and self._t_ref is not None:  # the usual case, in bulk
+        idx = np.flatnonzero(ok) if n_ok < n else np.arange(n)
+        t, q = s["t_us"][idx].astype(np.int64), s["seq"][idx].astype(np.int64)
+        if n_ok > _BULK and self._suspect is None and self._t_ref is not None:
+            # the usual case of a long chunk (a replay), in bulk
             t_prev = np.concatenate([[self._t_ref[0]], t[:-1]])
             q_prev = np.concatenate([[self._t_ref[1]], q[:-1]])
-            if np.all(_follows(t_prev, q_prev, t, q, period)):
+            if _follows(t_prev, q_prev, t, q, period).all():
                 self._t_ref = (int(t[-1]), int(q[-1]))
                 return ok, released
+        # sample by sample on Python ints (a live chunk holds one or two)
         for i, ti, qi in zip(idx.tolist(), t.tolist(), q.tolist(), strict=True):
             sus = self._suspect
             if self._t_ref is None or _follows(*self._t_ref, ti, qi, period):
@@ -730,16 +734,21 @@ class Decoder:
         return ok, released
 
     def _count_gaps(self, seqs: list[int]) -> None:
+        """Count the frames missing between the sender's numbers ``seqs`` (in order)."""
         if not seqs:
             return
-        s = np.asarray(seqs, dtype=np.int64)
-        if self._last_seq is not None:
-            s = np.concatenate([[self._last_seq], s])
-        gaps = (np.diff(s) - 1) & 0xFFFF
-        jumps = gaps >= 0x8000  # a repeat or a jump back: a restart, not lost frames
-        self.stats["seq_gaps"] += int(gaps[~jumps].sum())
-        self.stats["seq_restarts"] += int(jumps.sum())
+        # on plain ints, like the frames' loop in feed (a live chunk holds one or two)
+        prev = seqs[:-1] if self._last_seq is None else [self._last_seq, *seqs[:-1]]
+        nexts = seqs[1:] if self._last_seq is None else seqs
+        gaps = [(b - a - 1) & 0xFFFF for a, b in zip(prev, nexts, strict=True)]
+        # a repeat or a jump back (a gap of 0x8000 or more) is a restart, not lost frames
+        self.stats["seq_gaps"] += sum(g for g in gaps if g < 0x8000)
+        self.stats["seq_restarts"] += sum(g >= 0x8000 for g in gaps)
         self._last_seq = seqs[-1]
+
+
+_BULK = 16
+"""A decoder checks the times of more accepted samples than this on arrays, else on ints."""
 
 
 def _follows(t0, q0, t1, q1, period_us: float):
