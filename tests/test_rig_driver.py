@@ -297,6 +297,23 @@ def test_overruns_count_every_sample_dropped():
         assert kept + r.stats["overruns"] == sent
 
 
+def test_a_small_ring_hands_out_the_rows_of_a_large_one_across_its_wrap():
+    """Reads that straddle the ring's end (7 rows, 2 or 3 new per read at 50 Hz) give
+    the very rows a buffer that never wraps gives, in order."""
+
+    def take(buffer_size):
+        with rig.open_rig("mock://?seed=3&speed=max", buffer_size=buffer_size) as r:
+            r.start_stream(50)
+            r.set_motors([0.4, -0.2, 0.1])
+            reads = [r.read() for _ in range(40)]
+        assert max(map(len, reads)) < 7
+        return np.concatenate(reads)
+
+    small, large = take(7), take(1 << 16)
+    assert len(small) > 3 * 7
+    assert small.tobytes() == large.tobytes()
+
+
 def test_faults_show_in_stats_not_as_crashes():
     url = "mock://?seed=9&speed=max&drop=0.002&corrupt=0.002"
     with rig.open_rig(url) as r:

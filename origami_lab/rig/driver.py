@@ -526,8 +526,10 @@ class Rig:
     def _store(self, rows: np.ndarray) -> None:
         cap, n = len(self._buf), len(rows)
         rows = rows[-cap:]  # a chunk larger than the buffer keeps its newest rows...
-        idx = (self._head + n - len(rows) + np.arange(len(rows))) % cap
-        self._buf[idx] = rows
+        done = 0
+        for part in _ring(self._head + n - len(rows), len(rows), cap):
+            self._buf[part] = rows[done : done + part.stop - part.start]
+            done += part.stop - part.start
         self._head += n  # ...and the ones it skips count as overruns below
         if self._head - self._tail > cap:
             self._overruns += self._head - self._tail - cap
@@ -609,8 +611,8 @@ class Rig:
             n = self._head - self._tail
             if n == 0 and self._gone is not None:
                 raise RigDisconnected(f"{self.port}: disconnected ({self._gone})")
-            idx = (self._tail + np.arange(n)) % len(self._buf)
-            out = self._buf[idx]
+            parts = [self._buf[part] for part in _ring(self._tail, n, len(self._buf))]
+            out = parts[0].copy() if len(parts) == 1 else np.concatenate(parts)
             self._tail = self._head
             self._cond.notify_all()
         return out
@@ -749,16 +751,27 @@ class Rig:
                 f"board {h['board_id']:#010x}>")  # fmt: skip
 
 
+def _ring(start: int, n: int, cap: int) -> list[slice]:
+    """The one or two slices of a ring buffer of ``cap`` rows that hold the ``n`` rows
+    from row number ``start`` (counted since the start, not wrapped) on, in order."""
+    first = start % cap
+    if first + n <= cap:
+        return [slice(first, first + n)]
+    return [slice(first, cap), slice(0, first + n - cap)]
+
+
 def _duties(duties, n: int = wire.N_CHANNELS) -> np.ndarray:
     """``duties`` as ``n`` floats in [-1, 1], or a clear error (bools and strings refused)."""
     if isinstance(duties, (str, bytes)):
         raise TypeError(f"duties must be numbers, got a str: {duties!r}")
-    items = np.asarray(duties, dtype=object).reshape(-1)
-    for x in items:
-        if isinstance(x, (bool, np.bool_, str, bytes, np.str_)) or not isinstance(x, numbers.Real):
-            raise TypeError(
-                f"duties must be numbers, got a {type(x).__name__} ({x!r}) in {duties!r}"
-            )
+    if not (isinstance(duties, np.ndarray) and duties.dtype.kind == "f"):  # floats are numbers
+        for x in np.asarray(duties, dtype=object).reshape(-1):
+            if isinstance(x, (bool, np.bool_, str, bytes, np.str_)) or not isinstance(
+                x, numbers.Real
+            ):
+                raise TypeError(
+                    f"duties must be numbers, got a {type(x).__name__} ({x!r}) in {duties!r}"
+                )
     d = np.asarray(duties, dtype=float)
     if d.shape != (n,):
         raise ValueError(f"duties needs {n} values (one per motor), got shape {d.shape}")
