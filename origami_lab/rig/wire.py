@@ -708,9 +708,10 @@ class Decoder:
         if not n_ok:
             return ok, released
         idx = np.flatnonzero(ok) if n_ok < n else np.arange(n)
-        t, q = s["t_us"][idx].astype(np.int64), s["seq"][idx].astype(np.int64)
+        t, q = s["t_us"][idx], s["seq"][idx]
         if n_ok > _BULK and self._suspect is None and self._t_ref is not None:
             # the usual case of a long chunk (a replay), in bulk
+            t, q = t.astype(np.int64), q.astype(np.int64)
             t_prev = np.concatenate([[self._t_ref[0]], t[:-1]])
             q_prev = np.concatenate([[self._t_ref[1]], q[:-1]])
             if _follows(t_prev, q_prev, t, q, period).all():
@@ -786,7 +787,9 @@ class TimeUnwrapper:
         t = np.asarray(t_us).astype(np.int64)
         if not t.size:
             return np.zeros(0)
-        prev = np.concatenate([[t[0] if self._last is None else self._last], t[:-1]])
+        prev = np.empty_like(t)  # the time before each
+        prev[0] = t[0] if self._last is None else self._last
+        prev[1:] = t[:-1]
         wraps = self._wraps + np.cumsum(t < prev - (1 << 31))
         self._wraps = int(wraps[-1])
         self._last = int(t[-1])
