@@ -124,6 +124,12 @@ def _config_arrays(cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         l, p, t = float(L), float(phi), float(theta)
         if 0 < l < math.inf and -math.inf < p < math.inf and 0 <= t < math.inf:
             return L, phi, theta
+    elif (
+        ((L > 0) & (L < np.inf)).all()
+        and np.isfinite(phi).all()
+        and ((theta >= 0) & (theta < np.inf)).all()
+    ):  # the same conditions in fewer passes; the loop below says which value is wrong
+        return L, phi, theta
     checks = (
         ("L", L, L > 0, "positive and finite [m]"),
         ("phi", phi, np.isfinite(phi), "finite [rad]"),
@@ -321,10 +327,14 @@ def tip_position(cfg: Config, n_links: int) -> np.ndarray:
 
 
 def _xyz(x, y, z) -> np.ndarray:
-    """``np.stack([x, y, z], axis=-1)``; three scalars straight into a (3,) array."""
-    if np.ndim(x) == np.ndim(y) == np.ndim(z) == 0:
-        return np.array([x, y, z], dtype=float)
-    return np.stack([x, y, z], axis=-1)
+    """``np.stack([x, y, z], axis=-1)`` without its per-call set-up (the same error for
+    arrays of different shapes)."""
+    shape = np.shape(x)
+    if np.shape(y) != shape or np.shape(z) != shape:
+        return np.stack([x, y, z], axis=-1)
+    out = np.empty((*shape, 3))
+    out[..., 0], out[..., 1], out[..., 2] = x, y, z
+    return out
 
 
 def tip_position_sum(cfg: Config, n_links: int) -> np.ndarray:
@@ -376,6 +386,8 @@ def _sinc(x):
     if x.ndim == 0:  # one value (a live frame): no masks
         return 1.0 - x * x / 6.0 if abs(float(x)) < _SINC_SERIES_BELOW else np.sin(x) / x
     small = np.abs(x) < _SINC_SERIES_BELOW
+    if not small.any():  # (a bent tube's usual case: no series, no masks)
+        return np.sin(x) / x
     safe = np.where(small, 1.0, x)
     return np.where(small, 1.0 - x * x / 6.0, np.sin(safe) / safe)
 

@@ -181,6 +181,40 @@ def test_bad_input_gives_a_clear_error(call, message):
         call()
 
 
+@pytest.mark.parametrize("as_array", [False, True])
+@pytest.mark.parametrize(
+    ("cfg", "message"),
+    [
+        ((np.inf, 0.0, 0.1), "Config.L must be positive and finite"),
+        ((0.0, 0.0, 0.1), "Config.L must be positive and finite"),
+        ((0.17, np.inf, 0.1), "Config.phi must be finite"),
+        ((0.17, 0.0, np.nan), "Config.theta must be ≥ 0 and finite"),
+        ((0.17, 0.0, np.inf), "Config.theta must be ≥ 0 and finite"),
+    ],
+)
+def test_a_bad_config_is_named_whether_one_or_many(cfg, message, as_array):
+    """One configuration (checked on floats) and arrays of them say the same."""
+    if as_array:
+        cfg = tuple(np.array([0.17 if i == 0 else 0.1, v]) for i, v in enumerate(cfg))
+    for call in (lambda c: k.tip_position(c, 5), lambda c: k.backbone(c, 5), k.arc_tip_position):
+        with pytest.raises(ValueError, match=message):
+            call(k.Config(*cfg))
+
+
+def test_one_sample_gives_the_row_of_many():
+    """A live frame's one sample goes through the scalar paths: the rows of a batch,
+    straight and bent alike."""
+    g = ManipulatorGeometry()
+    lengths = np.array([[0.14] * 3, [0.14, 0.14, 0.14 + 1e-12], [0.13, 0.145, 0.15]])
+    many = k.tendons_to_config(lengths, g)
+    tips, frames = k.tip_position(many, g.n_links), k.backbone(many, g.n_links)
+    for i, row in enumerate(lengths):
+        one = k.tendons_to_config(row, g)
+        np.testing.assert_allclose(tuple(one), [x[i] for x in many], rtol=1e-15, atol=1e-18)
+        np.testing.assert_allclose(k.tip_position(one, g.n_links), tips[i], rtol=1e-15, atol=1e-18)
+        np.testing.assert_allclose(k.backbone(one, g.n_links), frames[i], rtol=1e-15, atol=1e-18)
+
+
 # Many links: the closed forms must hold however small θ/(2n) is (issue 11, item 11).
 many_links_config = st.tuples(
     st.floats(0.05, 0.30), st.floats(-np.pi, np.pi), st.floats(0.0, np.pi)
