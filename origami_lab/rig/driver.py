@@ -61,12 +61,15 @@ LOOK_S = 0.1
 """A reader that looks at least every 50 ms (the port's read timeout) stops a command
 once less than this is left of its hold [s], so the stop lands within the hold."""
 
-GATHER_S = 0.03
+GATHER_S = 0.045
 """While a stream runs, the reader waits this long [s] after each chunk it took before it
-looks again, so that one look decodes every frame that arrived meanwhile (at 50 Hz, one
-or two) instead of waking for each frame, and twice per frame (its first byte, then the
-rest). Samples reach :meth:`Rig.read` at most this much later; a :meth:`Rig.ping` wakes
-the reader at once. The reader still looks more often than :data:`LOOK_S`. A port class
+looks again, so that one look decodes every frame that arrived meanwhile (at 50 Hz, two
+or three) instead of waking for each frame, and twice per frame (its first byte, then the
+rest). Samples reach :meth:`Rig.read` at most this much later: under the 50 ms of a
+panel's update (20 per second), which then finds one look's frames, not one and a half
+(each look costs a decode, and a simulated port's step). A :meth:`Rig.ping` wakes the
+reader at once. The reader still looks within the port's 50 ms read timeout, so more
+often than :data:`LOOK_S`. A port class
 may set its own ``gather_s`` (``webserial://``: bytes that crossed the browser and the
 network should not wait again)."""
 
