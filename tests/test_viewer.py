@@ -28,12 +28,14 @@ from origami_lab.viewer import (
     ManipulatorScene,
     ManipulatorViewer,
     TipTrail,
+    ViewerServer,
     display_url,
     export_html,
 )
 from origami_lab.viewer.export import recorded_frames
 from origami_lab.viewer.live import frame_html
 from origami_lab.viewer.page import FRAME_MAGIC, pack_frame, unpack_frame
+from origami_lab.viewer.plot import plot_layout, unpack_rows
 from origami_lab.viewer.scene import (
     annulus_mesh,
     ghost_kind,
@@ -358,6 +360,59 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
 
     got = asyncio.run(run())
     assert all(isinstance(m, bytes) and m.startswith(FRAME_MAGIC) for m in got)
+
+
+def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
+    async def run():
+        ws = await tornado.websocket.websocket_connect(viewer._server.socket_url)
+        for _ in range(len(viewer.scene.static_commands()) + 2):  # the replay
+            await asyncio.wait_for(ws.read_message(), 10)
+        a, b = kinematics.Config(0.16, 0.3, 0.2), kinematics.Config(0.16, 0.6, 0.4)
+        viewer.update(a)
+        first = await asyncio.wait_for(ws.read_message(), 10)
+        viewer.update(a)  # the same scene: nothing to send
+        await asyncio.sleep(0.2)  # time to send it, were it sent
+        viewer.update(b)
+        second = await asyncio.wait_for(ws.read_message(), 10)
+        await _close(ws)
+        return first, second
+
+    first, second = asyncio.run(run())
+    assert first != second  # the frame after a repeated one is b's, not a's again
+    np.testing.assert_allclose(unpack_frame(second), viewer.transforms, atol=1e-6)
+
+
+def test_frames_and_rows_sent_together_go_in_one_wake_up_and_a_page_gets_what_it_lacks():
+    with ViewerServer(scene=False) as server:
+        server.set_plot(plot_layout(1, ["tab:red"], ylim_mm=(0, 1), tip_half_width_mm=1))
+        n_cols = 1 + 3 + 4
+        wakes = []
+        call = server._call
+        server._call = lambda fn, *args: (wakes.append(fn), call(fn, *args))
+        url = server.socket_url.replace("/ws?", "/plot/ws?")
+
+        async def run():
+            ws = await tornado.websocket.websocket_connect(url)
+            got = [await asyncio.wait_for(ws.read_message(), 10)]  # the layout
+            got.append(await asyncio.wait_for(ws.read_message(), 10))  # the (empty) window
+            for k in range(3):
+                with server.together():
+                    server.plot_rows(np.full(n_cols, float(k)))
+                    server.plot_rows(np.full(n_cols, k + 0.5))
+                    assert wakes == [server._flush] * k  # held until the block ends
+                got.append(await asyncio.wait_for(ws.read_message(), 10))
+            await _close(ws)
+            return got
+
+        got = asyncio.run(run())
+        assert json.loads(got[0])["columns"][0] == "t"
+        assert unpack_rows(got[1])[0].shape == (0, n_cols)
+        for k, msg in enumerate(got[2:]):  # each block's two rows, and no older one
+            rows, reset = unpack_rows(msg)
+            assert not reset and rows[:, 0].tolist() == [k, k + 0.5]
+        whole = asyncio.run(_receive(url, 2))  # a new page: the whole window at once
+        rows, reset = unpack_rows(whole[1])
+        assert reset and rows[:, 0].tolist() == [0, 0.5, 1, 1.5, 2, 2.5]
 
 
 async def _handshake(url, headers):

@@ -39,6 +39,7 @@ touch lives on the server's own event loop and is changed only there.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import threading
 from collections import deque
 from collections.abc import Iterable
@@ -56,8 +57,6 @@ from origami_lab.viewer import plot
 from origami_lab.viewer.page import layout_message, live_boot, meshcat_js, render_page
 
 LOOPBACK = "127.0.0.1"
-_COALESCE_S = 0.004
-"""How long the loop waits for more before it sends what it was woken for [s]."""
 
 
 def command_key(cmd: dict) -> tuple:
@@ -178,6 +177,8 @@ class ViewerServer:
         self._frame_no = 0
         self._frame_dirty = False
         self._woken = False  # a flush of frames and plot rows is due on the loop
+        self._holding = 0  # blocks of together() open: wake-ups wait for the last to end
+        self._held = False  # a wake-up waits for together() to end
         self._plot_layout: str | None = None
         self._plot_rows: deque = deque()  # (seq, row float32 (n_cols,)) on the loop only
         self._plot_window = plot.DEFAULT_WINDOW_S
@@ -265,9 +266,12 @@ class ViewerServer:
         if self._plot_layout is None:
             return None
         reset = client.plot_epoch != self._plot_epoch
-        rows = [r for seq, r in self._plot_rows if reset or seq > client.plot_seq]
-        if not rows and not reset:
+        # the rows' numbers run on by one, so what the page lacks is the newest few
+        held = self._plot_rows
+        k = len(held) if reset else min(len(held), self._plot_seq - client.plot_seq)
+        if k == 0 and not reset:
             return None
+        rows = [held[i][1] for i in range(len(held) - k, len(held))]
         client.plot_epoch, client.plot_seq = self._plot_epoch, self._plot_seq
         return plot.pack_rows(rows, self._plot_columns, reset=reset)
 
@@ -351,9 +355,12 @@ class ViewerServer:
     def send_frame(self, frame: bytes) -> None:
         """Send a frame of transforms (see :func:`~origami_lab.viewer.page.pack_frame`).
 
-        Cheap and non-blocking: only the newest frame not yet sent is kept.
+        Cheap and non-blocking: only the newest frame not yet sent is kept, and a frame
+        equal to the newest (a scene that did not move) is not sent again.
         """
         with self._lock:
+            if frame == self._frame:
+                return
             self._frame = frame
             self._frame_dirty = True
         self._wake()
@@ -376,16 +383,40 @@ class ViewerServer:
             self._plot_pending.extend(rows)
         self._wake()
 
+    @contextlib.contextmanager
+    def together(self):
+        """A block whose frames and plot rows go out together, in one wake-up of the loop.
+
+        A panel's tick sends a frame and a plot row: each wake-up of the server's thread
+        costs a write to its pipe and a switch of threads, so the tick wakes it once, when
+        the block ends. Frames and rows sent from other threads meanwhile wait for it too.
+        """
+        with self._lock:
+            self._holding += 1
+        try:
+            yield self
+        finally:
+            with self._lock:
+                self._holding -= 1
+                due = self._held and self._holding == 0
+                if due:
+                    self._held = False
+            if due:
+                self._wake()
+
     def _wake(self) -> None:
-        """Have the loop flush frames and rows soon: one wake-up for what comes together
-        (a panel's tick sends a frame and a plot row), each costs a write to its pipe."""
+        """Have the loop flush frames and rows: one wake-up for what comes before it runs
+        (or in a :meth:`together` block)."""
         if self._closed:
             raise RuntimeError(f"the viewer server on port {self.port} is closed")
         with self._lock:
+            if self._holding:
+                self._held = True
+                return
             if self._woken:
                 return
             self._woken = True
-        self._call(self._loop.call_later, _COALESCE_S, self._flush)
+        self._call(self._flush)
 
     @property
     def n_clients(self) -> int:
