@@ -698,13 +698,15 @@ class LabPanel:
                 return None
             if self.rig is None:  # lost while sending the command
                 return tick.part
-            self._draw(tick.part, tick.truth)
-            self._plot_server.plot_rows(_plot_rows(self.lab.history(last=1)))
-            now = time.monotonic()
-            if now - self._last_readout >= self.readout_interval:
-                self._last_readout = now
-                text = self._readouts_html(tick.part, tick.block, tick.truth)
-                self._ui.set("readouts", lambda: setattr(self.readouts, "value", text))
+            # the frame and the row go out together, in one wake-up of the server's thread
+            with self._plot_server.together():
+                self._draw(tick.part, tick.truth)
+                self._plot_server.plot_rows(self._plot_row(tick))
+                now = time.monotonic()
+                if now - self._last_readout >= self.readout_interval:
+                    self._last_readout = now
+                    text = self._readouts_html(tick.part, tick.block, tick.truth)
+                    self._ui.set("readouts", lambda: setattr(self.readouts, "value", text))
         return tick.part
 
     def _clear_plot(self) -> None:
@@ -722,6 +724,20 @@ class LabPanel:
             tip_half_width_mm=0.4 * st.rest_height * 1e3,  # one module's tip stays within ~45 mm
             window_s=self.plot_window,
             truth=getattr(self.rig, "truth_source", None) is not None,
+        )
+
+    def _plot_row(self, tick) -> np.ndarray:
+        """The live plot's row of a tick: the row :meth:`LiveLab.step` just added to the
+        history (NaN for no target, no truth), as :func:`_plot_rows` lays it out."""
+        part, truth = tick.part, tick.truth
+        nan_n = np.full(self.n_tendons, np.nan)
+        return _plot_rows(
+            t=part.t[-1],
+            lengths=part.lengths[-1],
+            target=nan_n if self.target is None else self.target,
+            true_lengths=nan_n if truth is None else truth.lengths,
+            tip=part.tip[-1],
+            true_tip=np.full(3, np.nan) if truth is None else truth.tip,
         )
 
     def _draw(self, part, truth) -> None:
@@ -772,7 +788,7 @@ class LabPanel:
 
     def redraw_plot(self) -> None:
         """Send the live plot the whole window again (the browser redraws it)."""
-        self._plot_server.plot_rows(_plot_rows(self.lab.history()), clear=True)
+        self._plot_server.plot_rows(_plot_rows(**self.lab.history()), clear=True)
 
     # ------------------------------------------------------------- the updater
 
@@ -842,13 +858,12 @@ def _close_tree(widget) -> None:
     widget.close()
 
 
-def _plot_rows(h: dict[str, np.ndarray]) -> np.ndarray:
-    """History rows (:meth:`LiveLab.history`) as the live plot's rows: t [s], lengths,
-    targets, truths, tip x, y, true tip x, y [mm] (see
-    :func:`origami_lab.viewer.plot.plot_layout`)."""
-    mm = [h[k] * 1e3 for k in ("lengths", "target", "true_lengths")]
-    mm += [h["tip"][:, :2] * 1e3, h["true_tip"][:, :2] * 1e3]
-    return np.column_stack([h["t"], *mm])
+def _plot_rows(t, lengths, target, true_lengths, tip, true_tip) -> np.ndarray:
+    """History columns (:meth:`LiveLab.history`, (N,) and (N, k)), or one row of them
+    ((), (k,)), as the live plot's rows (N, C) or row (C,): t [s], lengths, targets,
+    truths, tip x, y, true tip x, y [mm] (see :func:`origami_lab.viewer.plot.plot_layout`)."""
+    mm = np.concatenate([lengths, target, true_lengths, tip[..., :2], true_tip[..., :2]], axis=-1)
+    return np.concatenate([np.asarray(t)[..., None], mm * 1e3], axis=-1)
 
 
 class _KernelLoop:

@@ -27,7 +27,13 @@ from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.rig.recording import read_recording
 from origami_lab.viewer import ManipulatorViewer
 from origami_lab.viewer.plot import unpack_rows
-from origami_lab.widgets import LabPanel, RateLimiter, mock_calibration, reach_interval
+from origami_lab.widgets import (
+    LabPanel,
+    RateLimiter,
+    _plot_rows,
+    mock_calibration,
+    reach_interval,
+)
 
 G = ManipulatorGeometry()
 STEP_S = 0.05  # board time one step() runs a speed=max mock
@@ -394,6 +400,28 @@ def test_the_live_plot_is_rows_of_numbers_the_browser_draws(make_panel):
         np.testing.assert_allclose(rows[:, s["target"]], h["target"][:, i] * 1e3, rtol=1e-6)
     x, y = layout["tip"]["estimate"]
     np.testing.assert_allclose(rows[:, [x, y]], h["tip"][:, :2] * 1e3, rtol=1e-5, atol=1e-4)
+
+
+def test_a_tick_sends_the_history_row_it_added_with_its_frame_in_one_wake_up(make_panel):
+    panel = make_panel(seed=15)
+    panel.tendon_sliders[1].value = 135.0
+    server = panel._plot_server
+    sent, wakes = [], []
+    send_rows, call = server.plot_rows, server._call
+    server.plot_rows = lambda rows, **kw: (sent.append(np.array(rows)), send_rows(rows, **kw))
+    server._call = lambda fn, *args: (wakes.append(fn), call(fn, *args))
+    for _ in range(20):
+        before = len(wakes)
+        if panel.step() is None:
+            continue
+        # the row built from the tick is the history's newest, to the bit
+        np.testing.assert_array_equal(sent[-1], _plot_rows(**panel.lab.history(last=1))[0])
+        # the frame and the row: one wake-up of the server's loop, to flush them (no timer
+        # to wait on first); none when a flush is still due. (Scene commands go apart.)
+        flushes = [f for f in wakes[before:] if f != server._store_and_send]
+        assert flushes in ([], [server._flush])
+    assert len(sent) >= 10 and server._flush in wakes
+    assert np.isfinite(sent[-1]).all()  # a target and a truth: no NaN left in the row
 
 
 def test_the_live_plot_keeps_a_fixed_window(make_panel):
