@@ -30,6 +30,7 @@ into position, quaternion and scale); all transforms built here have orthogonal 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -39,6 +40,7 @@ from origami_lab.viewer._meshcat import Path, SetObject, SetProperty, SetTransfo
 from origami_lab.viewer._meshcat import geometry as mg
 
 ROOT = "/origami"
+_XYZ = np.arange(3)
 
 
 @dataclass(frozen=True)
@@ -258,10 +260,8 @@ def segment_transforms(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
 def translations(points: np.ndarray, scale=1.0) -> np.ndarray:
     """Transforms (..., 4, 4): uniform ``scale`` then a move to ``points`` (..., 3)."""
     points = np.asarray(points, dtype=float)
-    scale = np.broadcast_to(np.asarray(scale, dtype=float), points.shape[:-1])
     m = np.zeros((*points.shape[:-1], 4, 4))
-    for i in range(3):
-        m[..., i, i] = scale
+    m[..., _XYZ, _XYZ] = np.asarray(scale, dtype=float)[..., None]  # the diagonal
     m[..., :3, 3] = points
     m[..., 3, 3] = 1.0
     return m
@@ -317,8 +317,11 @@ class TipTrail:
     def push(self, tip) -> np.ndarray:
         """Add ``tip`` (3,) [m] if it moved ``step`` from the newest; return all (k, 3)."""
         tip = np.asarray(tip, dtype=float).reshape(1, 3)
-        if len(self._points) == 0 or np.linalg.norm(tip - self._points[0]) >= self.step:
-            self._points = np.vstack([tip, self._points])[: self.length]
+        if len(self._points):
+            move = tip[0] - self._points[0]
+            if np.sqrt(move @ move) < self.step:  # the distance, as np.linalg.norm takes it
+                return self._points
+        self._points = np.concatenate([tip, self._points])[: self.length]
         return self._points
 
     @property
@@ -605,7 +608,7 @@ class ManipulatorScene:
         fine = kinematics.backbone(both, 2 * n)  # (1 or 2, 2n + 1, 4, 4)
         frames = fine[:, ::2].copy()
         frames[..., :3, 3] /= np.cos(both.theta / (4 * n))[:, None, None]
-        m = np.zeros((len(self.paths), 4, 4))
+        m = self._still_rows.copy()
         est = frames[0]
         tip = est[-1, :3, 3].copy()
         units = fine[0, 1::2].copy()  # turned like link j, (2j − 1)θ/(2n)
@@ -623,25 +626,34 @@ class ManipulatorScene:
         seg = segment_transforms(np.concatenate(starts), np.concatenate(ends))
         n_seg = self.geometry.n_tendons * n
         m[self._slices["tendons"]] = seg[:n_seg]
-        m[self._slices["tip"]] = translations(tip, self.style.tip_radius)[None]
+        m[self._slices["tip"], :3, 3] = tip
         ghost_tip = tip
         if kind == "shape":
             m[self._slices["ghost_links"]] = seg[n_seg:]
             m[self._slices["ghost_rings"]] = frames[1, 1:]
             ghost_tip = origins[-1]
-        else:
-            m[self._slices["ghost_links"]] = np.eye(4)
-            m[self._slices["ghost_rings"]] = np.eye(4)
-            if kind == "tip":
-                ghost_tip = np.asarray(ghost, dtype=float)
-        m[self._slices["ghost_tip"]] = translations(ghost_tip, 1.4 * self.style.tip_radius)[None]
+        elif kind == "tip":
+            ghost_tip = np.asarray(ghost, dtype=float)
+        m[self._slices["ghost_tip"], :3, 3] = ghost_tip
         return m, tip
+
+    @cached_property
+    def _still_rows(self) -> np.ndarray:
+        """What every :meth:`frame` starts from: the rows a frame does not move (a hidden
+        ghost's identities), the tip's and the ghost tip's scale (their :func:`translations`
+        but for the place), the trail's rows at zero."""
+        m = np.zeros((len(self.paths), 4, 4))
+        m[self._slices["ghost_links"]] = np.eye(4)
+        m[self._slices["ghost_rings"]] = np.eye(4)
+        m[self._slices["tip"]] = translations(np.zeros(3), self.style.tip_radius)
+        m[self._slices["ghost_tip"]] = translations(np.zeros(3), 1.4 * self.style.tip_radius)
+        return m
 
     def _trail_transforms(self, tip, trail) -> np.ndarray:
         k = self.style.trail_length
         pts = np.asarray(tip, dtype=float)[None] if trail is None else np.asarray(trail, float)
         last = self._last_trail
-        if last is not None and last[0].shape == pts.shape and np.array_equal(last[0], pts):
+        if last is not None and last[0].shape == pts.shape and (last[0] == pts).all():
             return last[1]  # the tip moved less than trail_step: the trail stands still
         if pts.ndim != 2 or pts.shape[1] != 3 or not 0 < len(pts) <= k:
             raise ValueError(f"trail must have shape (1…{k}, 3) [m], got {pts.shape}")
