@@ -402,14 +402,18 @@ def test_the_live_plot_is_rows_of_numbers_the_browser_draws(make_panel):
     np.testing.assert_allclose(rows[:, [x, y]], h["tip"][:, :2] * 1e3, rtol=1e-5, atol=1e-4)
 
 
-def test_a_tick_sends_the_history_row_it_added_with_its_frame_in_one_wake_up(make_panel):
+def test_a_tick_sends_the_history_row_it_added_with_its_frame_in_one_wake_up(
+    make_panel, monkeypatch
+):
     panel = make_panel(seed=15)
     panel.tendon_sliders[1].value = 135.0
-    server = panel._plot_server
+    server = panel._plot_server  # the shared viewer's: patched for this test only
     sent, wakes = [], []
     send_rows, call = server.plot_rows, server._call
-    server.plot_rows = lambda rows, **kw: (sent.append(np.array(rows)), send_rows(rows, **kw))
-    server._call = lambda fn, *args: (wakes.append(fn), call(fn, *args))
+    monkeypatch.setattr(
+        server, "plot_rows", lambda rows, **kw: (sent.append(np.array(rows)), send_rows(rows, **kw))
+    )
+    monkeypatch.setattr(server, "_call", lambda fn, *args: (wakes.append(fn), call(fn, *args)))
     for _ in range(20):
         before = len(wakes)
         if panel.step() is None:
