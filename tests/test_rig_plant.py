@@ -354,6 +354,30 @@ def test_bad_history_settings_are_refused(kwargs, message):
         Plant(**kwargs)
 
 
+def test_the_truth_now_follows_the_plant_and_is_the_callers_own():
+    """TruthSource.at() keeps the shape of the lengths it last saw (a tube at rest is
+    worked out once): it must still follow every step, and a caller writing into the
+    arrays it got must not change the next truth."""
+    from origami_lab.rig.truth import TruthSource
+
+    p = _plant()
+    source = TruthSource(p)
+    first = source.at()
+    first.tip[:] = 0.0
+    first.config.theta[...] = 9.0
+    again = source.at()
+    cfg, tip = p.shape_of(p.lengths[None])
+    np.testing.assert_array_equal(again.tip, tip[0])
+    assert again.config.theta == cfg.theta[0]
+    p.step(0.2, [1.0, 0.0, 0.0])
+    moved = source.at()
+    cfg, tip = p.shape_of(p.lengths[None])
+    assert moved.t == pytest.approx(0.2)
+    np.testing.assert_array_equal(moved.lengths, p.lengths)
+    np.testing.assert_array_equal(moved.tip, tip[0])
+    assert moved.config.theta == cfg.theta[0] > 0
+
+
 def test_a_truth_pickles_with_its_rotation():
     """A Truth works its rotation out lazily, through a closure over the plant; pickled
     (saved for grading, sent to a worker process) it carries the rotation itself."""

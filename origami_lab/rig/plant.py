@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from array import array
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -123,12 +124,13 @@ class BodyParams:
         if not 0 <= self.stiffness_spread < 1:
             raise ValueError(f"stiffness_spread must be in [0, 1), got {self.stiffness_spread!r}")
 
-    @property
+    @cached_property
     def link_weights(self) -> np.ndarray:
-        """Share of the total bend θ that each unit takes, shape (n_links,), sum 1."""
+        """Share of the total bend θ that each unit takes, shape (n_links,), sum 1
+        (worked out once, read-only: every truth of the tip reads it)."""
         return _link_weights(self.geometry.n_links, self.stiffness_spread)
 
-    @property
+    @cached_property
     def module_link_weights(self) -> tuple[np.ndarray, ...]:
         """:attr:`link_weights` of each module of a stack (one entry for one module)."""
         modules = getattr(self.geometry, "modules", (self.geometry,))
@@ -138,7 +140,9 @@ class BodyParams:
 def _link_weights(n: int, spread: float) -> np.ndarray:
     k = 1.0 + spread * np.linspace(1.0, -1.0, n)
     w = 1.0 / k
-    return w / w.sum()
+    w = w / w.sum()
+    w.flags.writeable = False
+    return w
 
 
 @dataclass(frozen=True)

@@ -96,6 +96,7 @@ class TruthSource:
         self._plant = plant
         self._lock = lock if lock is not None else threading.Lock()
         self.boot_time = float(boot_time)
+        self._last_shape: tuple | None = None  # (lengths' bytes, Config, tip): _shape_now
 
     @property
     def geometry(self):
@@ -127,14 +128,16 @@ class TruthSource:
             with self._lock:
                 lengths, now = self._plant.lengths, self._plant.t
             tb = np.asarray(now - self.boot_time)
+            flat = lengths[None]
+            cfg, tip = self._shape_now(flat)
         else:
             tb = np.asarray(t, dtype=float)
             h = self.history()
             lengths = np.stack(
                 [np.interp(tb, h.t, h.lengths[:, i]) for i in range(h.lengths.shape[1])], -1
             )
-        flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
-        cfg, tip = self._plant.shape_of(flat)
+            flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
+            cfg, tip = self._plant.shape_of(flat)
         shape = tb.shape
         cfg = Config(*(np.reshape(x, (*shape, *np.shape(x)[1:])) for x in cfg))  # a stack's
         # configurations keep their module axis
@@ -145,6 +148,17 @@ class TruthSource:
 
         return Truth(tb if shape else float(tb), np.reshape(lengths, (*shape, -1)), cfg,
                      np.reshape(tip, (*shape, 3)), rotation)  # fmt: skip
+
+    def _shape_now(self, flat: np.ndarray) -> tuple[Config, np.ndarray]:
+        """The plant's ``shape_of(flat)`` for the lengths now (1, n), copied from the last
+        one worked out while they have not changed: a tube at rest, whose truth a live
+        panel reads 20 times a second, needs its shape once."""
+        key = flat.tobytes()
+        last = self._last_shape
+        if last is None or last[0] != key:
+            last = self._last_shape = (key, *self._plant.shape_of(flat))
+        _, cfg, tip = last
+        return Config(*(x.copy() for x in cfg)), tip.copy()
 
 
 def as_truth_source(x) -> TruthSource:
