@@ -299,7 +299,7 @@ class Serial(VirtualLine):
                             self._advance(max(nxt + self.boot_time, self._t_sim), nxt)
                         else:
                             self._advance(sim_deadline)
-                else:
+                elif len(self._out) < size:  # (bytes already waiting go out as they are)
                     self._advance(self._now())
                 self._check()
                 if len(self._out) >= size or (timeout == 0):
