@@ -140,7 +140,7 @@ class Coupling:
 
     It offers what the firmware (model or harness link) uses of a
     :class:`~origami_lab.rig.plant.Plant` -- :meth:`step`, :meth:`adc_volts`,
-    :meth:`counts`, :meth:`limit_list`, :meth:`limits`, :meth:`time_to_limits`,
+    :meth:`counts`, :meth:`count_list`, :meth:`limit_list`, :meth:`limits`, :meth:`time_to_limits`,
     ``n_tendons`` -- and passes everything else to the plant. Without faults and with no
     switch pressed, every call is the plant's own.
 
@@ -223,10 +223,14 @@ class Coupling:
 
     def counts(self) -> np.ndarray:
         """ADC counts of every pin (int64, (n,)), as :meth:`Plant.counts`."""
+        return np.array(self.count_list(), dtype=np.int64)
+
+    def count_list(self) -> list[int]:
+        """:meth:`counts` as a list of ints, as :meth:`Plant.count_list`."""
         if not self._sensor:
-            return self.plant.counts()
+            return self.plant.count_list()
         adc = self._chain.adc
-        return np.array([adc.code(v) for v in self.adc_volts()], dtype=np.int64)
+        return [adc.code(v) for v in self.adc_volts()]
 
     # ---------------------------------------------------------------- switches
 

@@ -85,6 +85,7 @@ class FirmwareModel:
         self.n_channels = plant.n_tendons
         self.chain = wire.CHAINS[chain]
         self.sample_bytes = wire.frame_size("SAMPLE", self.n_channels)
+        self._limit_flags = wire.FLAG_LIMITS[: self.n_channels]
         self.board_id = board_id & 0xFFFFFFFF
         self.byte_time = 10.0 / baudrate
         self.rate_max_hz = rate_max_hz(baudrate, self.n_channels)
@@ -201,6 +202,8 @@ class FirmwareModel:
         if not any(cmd):
             return cmd
         lim = self.plant.limit_list() if lim is None else lim
+        if not any(lim):  # no tendon on an end-stop
+            return cmd
         return tuple(0 if c * s > 0 else c for c, s in zip(cmd, lim, strict=True))
 
     def next_event(self, n: int = 1) -> float:
@@ -254,12 +257,12 @@ class FirmwareModel:
         flags = (wire.FLAG_WATCHDOG if self._watchdog else 0) | (
             wire.FLAG_OVERRUN if self._overrun else 0
         )
-        for i in range(self.n_channels):
-            if lim[i]:
-                flags |= wire.FLAG_LIMITS[i]
+        for flag, on in zip(self._limit_flags, lim, strict=True):
+            if on:
+                flags |= flag
         self._overrun = False
         frame = wire.encode_sample(
-            self.seq, self._t_us(), self.plant.counts(), self.applied(lim), flags
+            self.seq, self._t_us(), self.plant.count_list(), self.applied(lim), flags
         )
         self.samples_sent += 1
         self.seq = (self.seq + 1) & 0xFFFF

@@ -344,6 +344,7 @@ class Plant:
         """The threads in use, one per tendon."""
         self._ohm_per_m = np.array([t.ohm_per_m for t in th])
         self._lead = np.array([t.lead_ohm for t in th])
+        self._ohm_list, self._lead_list = self._ohm_per_m.tolist(), self._lead.tolist()
         r_grid, v_grid = self._adc_table()
         self._r_range = float(r_grid[0]), float(r_grid[-1])
         self._v_step = float(r_grid[1] - r_grid[0])  # a uniform grid: index by arithmetic
@@ -403,24 +404,25 @@ class Plant:
         """
         if dt <= 0:
             return
-        m = self.params.motor
-        tau, radius = m.time_constant, m.pulley_radius
-        decay = math.exp(-dt / tau)
-        h = 0.5 * self.params.thread.hysteresis
         targets = self._targets(duty)
         world = self._world  # payload and contact (the section at the end of the class)
-        if world is not None:
-            targets, before = world.targets(self, self._duty), (self._l[:], self._s[:])
-        for i, (target, lo, hi) in enumerate(zip(targets, self._lo, self._hi, strict=True)):
-            w = self._w[i]
-            angle = target * dt + (w - target) * tau * (1.0 - decay)
-            new = self._l[i] - radius * angle
-            length = min(max(new, lo), hi)
-            self._w[i] = 0.0 if length != new else target + (w - target) * decay
-            self._l[i] = length
-            self._s[i] = min(max(self._s[i], length - h), length + h)
-        if world is not None:
-            world.stop_at_obstacle(self, *before)
+        if world is not None or any(targets) or any(self._w):  # else at rest: nothing moves
+            m = self.params.motor
+            tau, radius = m.time_constant, m.pulley_radius
+            decay = math.exp(-dt / tau)
+            h = 0.5 * self.params.thread.hysteresis
+            if world is not None:
+                targets, before = world.targets(self, self._duty), (self._l[:], self._s[:])
+            for i, (target, lo, hi) in enumerate(zip(targets, self._lo, self._hi, strict=True)):
+                w = self._w[i]
+                angle = target * dt + (w - target) * tau * (1.0 - decay)
+                new = self._l[i] - radius * angle
+                length = min(max(new, lo), hi)
+                self._w[i] = 0.0 if length != new else target + (w - target) * decay
+                self._l[i] = length
+                self._s[i] = min(max(self._s[i], length - h), length + h)
+            if world is not None:
+                world.stop_at_obstacle(self, *before)
         drift = self.params.thread.drift_k_per_sqrt_s
         if drift > 0:
             self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(self.n_tendons)
@@ -566,9 +568,16 @@ class Plant:
 
     def resistance(self) -> np.ndarray:
         """Thread resistances [Ω] now, shape (n_tendons,) (hysteresis and drift included)."""
-        r = self._ohm_per_m * np.array(self._s) + self._lead
+        return np.array(self._resistance_list())
+
+    def _resistance_list(self) -> list[float]:
+        """:meth:`resistance` as plain floats: ``R = ohm_per_m·s + lead`` per thread at the
+        length ``s`` it reads, times ``1 + tempco·ΔT`` with the drift on."""
+        threads = zip(self._ohm_list, self._s, self._lead_list, strict=True)
+        r = [k * s + lead for k, s, lead in threads]
         if self.params.thread.drift_k_per_sqrt_s > 0:  # else the temperatures stay 0
-            r *= 1.0 + self.params.thread.tempco * self._temp
+            tempco = self.params.thread.tempco
+            r = [x * (1.0 + tempco * warm) for x, warm in zip(r, self._temp.tolist(), strict=True)]
         return r
 
     def adc_volts(self) -> list[float]:
@@ -579,7 +588,7 @@ class Plant:
         chain itself outside the table; the noise is :class:`SensorParams`'s.
         """
         s = self.params.sensor
-        r = self.resistance().tolist()
+        r = self._resistance_list()
         lo, hi = self._r_range
         if lo <= min(r) and max(r) <= hi:
             # Called for every sample: plain floats on the uniform grid beat numpy here.
@@ -598,8 +607,12 @@ class Plant:
     def counts(self) -> np.ndarray:
         """ADC counts of every channel now (noisy, quantized), int64 (n_tendons,): the
         chain's ADC applied to :meth:`adc_volts`."""
+        return np.array(self.count_list(), dtype=np.int64)
+
+    def count_list(self) -> list[int]:
+        """:meth:`counts` as a list of ints (the firmware model's fast path)."""
         adc = self.params.sensor.chain.adc
-        return np.array([adc.code(v) for v in self.adc_volts()], dtype=np.int64)
+        return [adc.code(v) for v in self.adc_volts()]
 
     def _next_normal(self) -> float:
         """The next standard normal of :attr:`rng`, drawn 3072 at a time."""
