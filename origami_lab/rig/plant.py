@@ -323,6 +323,8 @@ class Plant:
         self.l_max = float(hi.max())
         self.l_min = float(lo.min())
         self._lo, self._hi = lo.tolist(), hi.tolist()  # each tendon's own hard stops
+        margin = self.params.body.switch_margin  # and the lengths its two switches close at
+        self._switches = [(a + margin, b - margin) for a, b in zip(self._lo, self._hi, strict=True)]
         self.t = 0.0
         n = self.n_tendons = g.n_tendons
         """Tendons (and motors, channels): ``geometry.n_tendons``."""
@@ -417,10 +419,11 @@ class Plant:
                 w = self._w[i]
                 angle = target * dt + (w - target) * tau * (1.0 - decay)
                 new = self._l[i] - radius * angle
-                length = min(max(new, lo), hi)
+                length = lo if new < lo else hi if new > hi else new  # the hard stops
                 self._w[i] = 0.0 if length != new else target + (w - target) * decay
                 self._l[i] = length
-                self._s[i] = min(max(self._s[i], length - h), length + h)
+                s_lo, s_hi, s = length - h, length + h, self._s[i]  # the play band
+                self._s[i] = s_lo if s < s_lo else s_hi if s > s_hi else s
             if world is not None:
                 world.stop_at_obstacle(self, *before)
         drift = self.params.thread.drift_k_per_sqrt_s
@@ -537,17 +540,18 @@ class Plant:
         """
         m = self.params.motor
         radius, tau = m.pulley_radius, m.time_constant
-        margin = self.params.body.switch_margin
         targets = self._driven if duty is None else self._targets(duty)
         # A payload may turn a motor with no duty, or faster than its duty: bound every
         # tendon by the top speed then.
         loaded = self._world is not None and self._world.payload is not None
         top = m.no_load_speed if loaded else 0.0
         soonest = math.inf
-        for x, lo, hi, w, target in zip(self._l, self._lo, self._hi, self._w, targets, strict=True):
+        for x, (s_in, s_home), w, target in zip(
+            self._l, self._switches, self._w, targets, strict=True
+        ):
             if not (w or target or loaded):
                 continue
-            to_lo, to_hi = x - (lo + margin), (hi - margin) - x  # where the switches close
+            to_lo, to_hi = x - s_in, s_home - x  # to where the switches close
             gap = min(to_lo, to_hi) if to_lo > 0 and to_hi > 0 else max(to_lo, to_hi)
             speed = max(abs(w), abs(target), top) * radius
             if target or loaded or abs(w) * tau * radius >= gap:  # coasting: may get there
@@ -556,10 +560,9 @@ class Plant:
 
     def limit_list(self) -> list[int]:
         """:meth:`limits` as a list of ints (the firmware model's fast path)."""
-        margin = self.params.body.switch_margin
         return [
-            1 if x <= lo + margin else -1 if x >= hi - margin else 0
-            for x, lo, hi in zip(self._l, self._lo, self._hi, strict=True)
+            1 if x <= s_in else -1 if x >= s_home else 0
+            for x, (s_in, s_home) in zip(self._l, self._switches, strict=True)
         ]
 
     def limits(self) -> np.ndarray:

@@ -96,7 +96,7 @@ class TruthSource:
         self._plant = plant
         self._lock = lock if lock is not None else threading.Lock()
         self.boot_time = float(boot_time)
-        self._last_shape: tuple | None = None  # (lengths' bytes, Config, tip): _shape_now
+        self._last_shape: tuple | None = None  # (lengths' bytes, Config, tip): _now
 
     @property
     def geometry(self):
@@ -125,19 +125,14 @@ class TruthSource:
         Fields have the shape of ``t`` in front: now, ``lengths`` (n,) and ``tip`` (3,).
         """
         if t is None:
-            with self._lock:
-                lengths, now = self._plant.lengths, self._plant.t
-            tb = np.asarray(now - self.boot_time)
-            flat = lengths[None]
-            cfg, tip = self._shape_now(flat)
-        else:
-            tb = np.asarray(t, dtype=float)
-            h = self.history()
-            lengths = np.stack(
-                [np.interp(tb, h.t, h.lengths[:, i]) for i in range(h.lengths.shape[1])], -1
-            )
-            flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
-            cfg, tip = self._plant.shape_of(flat)
+            return self._now()
+        tb = np.asarray(t, dtype=float)
+        h = self.history()
+        lengths = np.stack(
+            [np.interp(tb, h.t, h.lengths[:, i]) for i in range(h.lengths.shape[1])], -1
+        )
+        flat = np.reshape(lengths, (-1, np.shape(lengths)[-1]))
+        cfg, tip = self._plant.shape_of(flat)
         shape = tb.shape
         cfg = Config(*(np.reshape(x, (*shape, *np.shape(x)[1:])) for x in cfg))  # a stack's
         # configurations keep their module axis
@@ -149,16 +144,25 @@ class TruthSource:
         return Truth(tb if shape else float(tb), np.reshape(lengths, (*shape, -1)), cfg,
                      np.reshape(tip, (*shape, 3)), rotation)  # fmt: skip
 
-    def _shape_now(self, flat: np.ndarray) -> tuple[Config, np.ndarray]:
-        """The plant's ``shape_of(flat)`` for the lengths now (1, n), copied from the last
-        one worked out while they have not changed: a tube at rest, whose truth a live
-        panel reads 20 times a second, needs its shape once."""
-        key = flat.tobytes()
+    def _now(self) -> Truth:
+        """:meth:`at` now. The shape of the last lengths seen is kept and copies of it
+        handed out while they have not changed: a tube at rest, whose truth a live panel
+        reads 20 times a second, is worked out once."""
+        with self._lock:
+            lengths, now = self._plant.lengths, self._plant.t
+        key = lengths.tobytes()
         last = self._last_shape
         if last is None or last[0] != key:
-            last = self._last_shape = (key, *self._plant.shape_of(flat))
+            cfg, tip = self._plant.shape_of(lengths[None])
+            cfg = Config(*(np.reshape(x, np.shape(x)[1:]) for x in cfg))  # a stack's: (m,)
+            last = self._last_shape = (key, cfg, tip[0])
         _, cfg, tip = last
-        return Config(*(x.copy() for x in cfg)), tip.copy()
+
+        def rotation() -> Rotation:
+            return self.tip_of(lengths[None])[2][0]
+
+        return Truth(now - self.boot_time, lengths, Config(*(x.copy() for x in cfg)),
+                     tip.copy(), rotation)  # fmt: skip
 
 
 def as_truth_source(x) -> TruthSource:
