@@ -140,9 +140,9 @@ class Coupling:
 
     It offers what the firmware (model or harness link) uses of a
     :class:`~origami_lab.rig.plant.Plant` -- :meth:`step`, :meth:`adc_volts`,
-    :meth:`counts`, :meth:`count_list`, :meth:`limit_list`, :meth:`limits`, :meth:`time_to_limits`,
-    ``n_tendons`` -- and passes everything else to the plant. Without faults and with no
-    switch pressed, every call is the plant's own.
+    :meth:`counts`, :meth:`count_list`, :meth:`limit_list`, :meth:`limits`,
+    :meth:`time_to_limits`, ``n_tendons`` -- and passes everything else to the plant.
+    Without faults and with no switch pressed, every call is the plant's own.
 
     Parameters
     ----------
