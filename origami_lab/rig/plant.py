@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from array import array
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -123,12 +124,13 @@ class BodyParams:
         if not 0 <= self.stiffness_spread < 1:
             raise ValueError(f"stiffness_spread must be in [0, 1), got {self.stiffness_spread!r}")
 
-    @property
+    @cached_property
     def link_weights(self) -> np.ndarray:
-        """Share of the total bend θ that each unit takes, shape (n_links,), sum 1."""
+        """Share of the total bend θ that each unit takes, shape (n_links,), sum 1
+        (worked out once, read-only: every truth of the tip reads it)."""
         return _link_weights(self.geometry.n_links, self.stiffness_spread)
 
-    @property
+    @cached_property
     def module_link_weights(self) -> tuple[np.ndarray, ...]:
         """:attr:`link_weights` of each module of a stack (one entry for one module)."""
         modules = getattr(self.geometry, "modules", (self.geometry,))
@@ -138,7 +140,9 @@ class BodyParams:
 def _link_weights(n: int, spread: float) -> np.ndarray:
     k = 1.0 + spread * np.linspace(1.0, -1.0, n)
     w = 1.0 / k
-    return w / w.sum()
+    w = w / w.sum()
+    w.flags.writeable = False
+    return w
 
 
 @dataclass(frozen=True)
@@ -319,6 +323,8 @@ class Plant:
         self.l_max = float(hi.max())
         self.l_min = float(lo.min())
         self._lo, self._hi = lo.tolist(), hi.tolist()  # each tendon's own hard stops
+        margin = self.params.body.switch_margin  # and the lengths its two switches close at
+        self._switches = [(a + margin, b - margin) for a, b in zip(self._lo, self._hi, strict=True)]
         self.t = 0.0
         n = self.n_tendons = g.n_tendons
         """Tendons (and motors, channels): ``geometry.n_tendons``."""
@@ -340,6 +346,7 @@ class Plant:
         """The threads in use, one per tendon."""
         self._ohm_per_m = np.array([t.ohm_per_m for t in th])
         self._lead = np.array([t.lead_ohm for t in th])
+        self._ohm_list, self._lead_list = self._ohm_per_m.tolist(), self._lead.tolist()
         r_grid, v_grid = self._adc_table()
         self._r_range = float(r_grid[0]), float(r_grid[-1])
         self._v_step = float(r_grid[1] - r_grid[0])  # a uniform grid: index by arithmetic
@@ -399,24 +406,26 @@ class Plant:
         """
         if dt <= 0:
             return
-        m = self.params.motor
-        tau, radius = m.time_constant, m.pulley_radius
-        decay = math.exp(-dt / tau)
-        h = 0.5 * self.params.thread.hysteresis
         targets = self._targets(duty)
         world = self._world  # payload and contact (the section at the end of the class)
-        if world is not None:
-            targets, before = world.targets(self, self._duty), (self._l[:], self._s[:])
-        for i, (target, lo, hi) in enumerate(zip(targets, self._lo, self._hi, strict=True)):
-            w = self._w[i]
-            angle = target * dt + (w - target) * tau * (1.0 - decay)
-            new = self._l[i] - radius * angle
-            length = min(max(new, lo), hi)
-            self._w[i] = 0.0 if length != new else target + (w - target) * decay
-            self._l[i] = length
-            self._s[i] = min(max(self._s[i], length - h), length + h)
-        if world is not None:
-            world.stop_at_obstacle(self, *before)
+        if world is not None or any(targets) or any(self._w):  # else at rest: nothing moves
+            m = self.params.motor
+            tau, radius = m.time_constant, m.pulley_radius
+            decay = math.exp(-dt / tau)
+            h = 0.5 * self.params.thread.hysteresis
+            if world is not None:
+                targets, before = world.targets(self, self._duty), (self._l[:], self._s[:])
+            for i, (target, lo, hi) in enumerate(zip(targets, self._lo, self._hi, strict=True)):
+                w = self._w[i]
+                angle = target * dt + (w - target) * tau * (1.0 - decay)
+                new = self._l[i] - radius * angle
+                length = lo if new < lo else hi if new > hi else new  # the hard stops
+                self._w[i] = 0.0 if length != new else target + (w - target) * decay
+                self._l[i] = length
+                s_lo, s_hi, s = length - h, length + h, self._s[i]  # the play band
+                self._s[i] = s_lo if s < s_lo else s_hi if s > s_hi else s
+            if world is not None:
+                world.stop_at_obstacle(self, *before)
         drift = self.params.thread.drift_k_per_sqrt_s
         if drift > 0:
             self._temp += drift * math.sqrt(dt) * self.rng.standard_normal(self.n_tendons)
@@ -531,17 +540,18 @@ class Plant:
         """
         m = self.params.motor
         radius, tau = m.pulley_radius, m.time_constant
-        margin = self.params.body.switch_margin
         targets = self._driven if duty is None else self._targets(duty)
         # A payload may turn a motor with no duty, or faster than its duty: bound every
         # tendon by the top speed then.
         loaded = self._world is not None and self._world.payload is not None
         top = m.no_load_speed if loaded else 0.0
         soonest = math.inf
-        for x, lo, hi, w, target in zip(self._l, self._lo, self._hi, self._w, targets, strict=True):
+        for x, (s_in, s_home), w, target in zip(
+            self._l, self._switches, self._w, targets, strict=True
+        ):
             if not (w or target or loaded):
                 continue
-            to_lo, to_hi = x - (lo + margin), (hi - margin) - x  # where the switches close
+            to_lo, to_hi = x - s_in, s_home - x  # to where the switches close
             gap = min(to_lo, to_hi) if to_lo > 0 and to_hi > 0 else max(to_lo, to_hi)
             speed = max(abs(w), abs(target), top) * radius
             if target or loaded or abs(w) * tau * radius >= gap:  # coasting: may get there
@@ -550,10 +560,9 @@ class Plant:
 
     def limit_list(self) -> list[int]:
         """:meth:`limits` as a list of ints (the firmware model's fast path)."""
-        margin = self.params.body.switch_margin
         return [
-            1 if x <= lo + margin else -1 if x >= hi - margin else 0
-            for x, lo, hi in zip(self._l, self._lo, self._hi, strict=True)
+            1 if x <= s_in else -1 if x >= s_home else 0
+            for x, (s_in, s_home) in zip(self._l, self._switches, strict=True)
         ]
 
     def limits(self) -> np.ndarray:
@@ -562,9 +571,16 @@ class Plant:
 
     def resistance(self) -> np.ndarray:
         """Thread resistances [Ω] now, shape (n_tendons,) (hysteresis and drift included)."""
-        r = self._ohm_per_m * np.array(self._s) + self._lead
+        return np.array(self._resistance_list())
+
+    def _resistance_list(self) -> list[float]:
+        """:meth:`resistance` as plain floats: ``R = ohm_per_m·s + lead`` per thread at the
+        length ``s`` it reads, times ``1 + tempco·ΔT`` with the drift on."""
+        threads = zip(self._ohm_list, self._s, self._lead_list, strict=True)
+        r = [k * s + lead for k, s, lead in threads]
         if self.params.thread.drift_k_per_sqrt_s > 0:  # else the temperatures stay 0
-            r *= 1.0 + self.params.thread.tempco * self._temp
+            tempco = self.params.thread.tempco
+            r = [x * (1.0 + tempco * warm) for x, warm in zip(r, self._temp.tolist(), strict=True)]
         return r
 
     def adc_volts(self) -> list[float]:
@@ -575,7 +591,7 @@ class Plant:
         chain itself outside the table; the noise is :class:`SensorParams`'s.
         """
         s = self.params.sensor
-        r = self.resistance().tolist()
+        r = self._resistance_list()
         lo, hi = self._r_range
         if lo <= min(r) and max(r) <= hi:
             # Called for every sample: plain floats on the uniform grid beat numpy here.
@@ -594,8 +610,12 @@ class Plant:
     def counts(self) -> np.ndarray:
         """ADC counts of every channel now (noisy, quantized), int64 (n_tendons,): the
         chain's ADC applied to :meth:`adc_volts`."""
+        return np.array(self.count_list(), dtype=np.int64)
+
+    def count_list(self) -> list[int]:
+        """:meth:`counts` as a list of ints (the firmware model's fast path)."""
         adc = self.params.sensor.chain.adc
-        return np.array([adc.code(v) for v in self.adc_volts()], dtype=np.int64)
+        return [adc.code(v) for v in self.adc_volts()]
 
     def _next_normal(self) -> float:
         """The next standard normal of :attr:`rng`, drawn 3072 at a time."""
