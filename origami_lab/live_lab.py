@@ -37,7 +37,9 @@ kinematics (:meth:`LiveLab.set_tip`), and the loop runs on all of its tendons at
 A recording (``replay://PATH``) plays through the same loop: :meth:`LiveLab.start` keeps
 what it has already sent (the take itself), a fast replay's long blocks still give a
 history row per :data:`HISTORY_ROW_S`, and its end is said as the recording's end
-(:func:`plays_a_recording`), not as a lost cable.
+(:func:`plays_a_recording`), not as a lost cable. It is filtered at the rate it was
+recorded at, and read with the calibration its header keeps (:func:`recorded_maps`) unless
+maps were passed; the message on connecting says which maps it uses.
 
 Also here: :func:`reach_interval` (the ΔL that keeps a bend within the tendons' travel),
 :func:`out_of_reach` (why a configuration cannot be reached, in words),
@@ -56,7 +58,7 @@ from typing import NamedTuple
 import numpy as np
 
 from origami_lab import experiments, kinematics
-from origami_lab.calibration import TendonMaps
+from origami_lab.calibration import LengthMap, TendonMaps
 from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.reconstruction import Estimator, StreamingReconstructor, Trajectory
 from origami_lab.rig import RigDisconnected, RigError, RigTimeout, open_rig, protocol_replay
@@ -259,6 +261,28 @@ def mock_calibration(path=None, *, seed: int = 1, tendons: int = 3, modules: int
     return maps
 
 
+def recorded_maps(header: dict, n_tendons: int) -> tuple[TendonMaps | None, str]:
+    """The length maps a recording's header keeps (``{"maps": [...]}``, as
+    :meth:`LiveLab.start_recording` writes them), or None and why not, in words."""
+    cal = header.get("calibration")
+    if cal is None:
+        return None, "the recording holds none"
+    maps = cal.get("maps") if isinstance(cal, dict) else None
+    if not isinstance(maps, list):
+        return None, "the recording's calibration has no list of maps"
+    try:
+        maps = TendonMaps(tuple(LengthMap.from_dict(m, f"maps[{i}].") for i, m in enumerate(maps)))
+    except ValueError as e:
+        where = f"{e.field}: " if hasattr(e, "field") else ""
+        return None, f"the recording's calibration cannot be read ({where}{e})"
+    if len(maps.maps) != n_tendons:
+        return None, (
+            f"the recording's calibration has {len(maps.maps)} maps, the geometry "
+            f"{n_tendons} tendons"
+        )
+    return maps, ""
+
+
 # ------------------------------------------------------------------------------ figure
 
 
@@ -370,13 +394,14 @@ class LiveLab:
         inverse kinematics (:meth:`set_tip`).
     maps : TendonMaps, optional
         The rig's calibration (notebook 03, :meth:`TendonMaps.load`). Default: the mock's,
-        :func:`mock_calibration`. A real board needs its own.
+        :func:`mock_calibration`, or while a recording plays the maps its header keeps
+        (:func:`recorded_maps`). A real board needs its own.
     chain : ReadoutChain, optional
         Counts → ohms. Default: the rig's, built from its HELLO (:attr:`Rig.chain
         <origami_lab.rig.Rig.chain>`), taken at each :meth:`connect`.
     estimator : Estimator, optional
         Instead of ``maps``/``chain``/``geometry``: the whole estimator. Its ``fs_hz`` is
-        the stream rate.
+        the stream rate (a recording is filtered at the rate it streamed at).
     controller : TendonController, optional
         Default ``TendonController()``.
     rate_hz : int
@@ -460,6 +485,7 @@ class LiveLab:
         if not history_window > 0:
             raise ValueError(f"history_window must be positive, got {history_window!r} s")
         self.estimator = estimator
+        self._own_estimator = estimator  # what each rig's HELLO or recording adapts
         self.geometry = estimator.geometry
         self.n_tendons = self.geometry.n_tendons
         self.stack = kinematics.as_stack(self.geometry)
@@ -552,26 +578,54 @@ class LiveLab:
             self.streaming = False
             self.target = None
             self.duties = np.zeros(self.n_tendons)
-            if self._chain_from_rig and getattr(rig, "chain", None) is not None:
-                self.estimator = dataclasses.replace(self.estimator, chain=rig.chain)
-                self._live = StreamingReconstructor(self.estimator)
+            self.estimator, told, level = self._estimator_for(rig)
+            self._live = StreamingReconstructor(self.estimator)
             self._limiter.reset()
             self._history.clear()
         h = rig.hello
         text = (
             f"Connected to {rig.port}: {h['firmware']} "
-            f"{'.'.join(map(str, h['fw_version']))}. Press Start streaming."
+            f"{'.'.join(map(str, h['fw_version']))}. Press Start streaming.{told}"
         )
-        level = "ok"
-        if self.default_maps and rig.truth_source is None:
-            text += (
-                " This panel uses the mock's calibration: pass maps=TendonMaps.load(…) "
-                "with your rig's (notebook 03)."
-            )
-            level = "warn"
         self.say(text, level)
         self._changed()
         return True
+
+    def _estimator_for(self, rig) -> tuple[Estimator, str, str]:
+        """The lab's estimator adapted to ``rig``, and what to say of it (and its level).
+
+        The chain is the rig's (unless one was given). A recording's samples are filtered
+        at the rate it streamed at, and read with the maps its header keeps unless maps
+        (or an estimator) were given.
+        """
+        est, told, level = self._own_estimator, "", "ok"
+        if self._chain_from_rig and getattr(rig, "chain", None) is not None:
+            est = dataclasses.replace(est, chain=rig.chain)
+        mock_maps = (
+            " This panel uses the mock's calibration: {}pass maps=TendonMaps.load(…) with "
+            "your rig's (notebook 03)."
+        )
+        if not plays_a_recording(rig):
+            if self.default_maps and rig.truth_source is None:
+                told, level = mock_maps.format(""), "warn"
+            return est, told, level
+        rate = rig.serial.rate_hz
+        if rate is not None and rate != est.fs_hz:
+            try:
+                est = dataclasses.replace(est, fs_hz=float(rate))
+                told += f" Its samples are filtered at the recording's {rate} Hz."
+            except ValueError as e:  # too slow for the low-pass
+                told += f" It streamed at {rate} Hz but is filtered as if at {est.fs_hz:g} Hz: {e}."
+                level = "warn"
+        maps, why_not = recorded_maps(rig.serial.header, self.n_tendons)
+        if maps is not None and self.default_maps:
+            est = dataclasses.replace(est, maps=maps)
+            told += " This panel uses the recording's calibration (its header's maps)."
+        elif maps is not None:
+            told += " This panel uses the maps passed, not the recording's calibration."
+        elif self.default_maps:
+            told, level = told + mock_maps.format(f"{why_not}; "), "warn"
+        return est, told, level
 
     def disconnect(self) -> None:
         """Stop the motors and the stream, close the rig (and its recording)."""

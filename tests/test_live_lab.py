@@ -6,6 +6,7 @@ step reads 50 ms of the board's time); nothing here needs ipywidgets.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import subprocess
 import sys
@@ -16,6 +17,7 @@ import pytest
 from conftest import record_mock_take
 
 from origami_lab import bridge, kinematics
+from origami_lab.calibration import TendonMaps
 from origami_lab.geometry import ManipulatorGeometry, StackGeometry, even_tendon_angles
 from origami_lab.live_lab import (
     HISTORY_ROW_S,
@@ -221,6 +223,85 @@ def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
     assert sum(len(t.block) for t in ticks) == len(read_recording(path, progress=False).samples)
     assert len(lab.history()["t"]) >= 0.4 / HISTORY_ROW_S
     assert lab.message.startswith("End of the recording") and "played" in lab.message
+
+
+def biased_maps(maps, offset=4e-3):
+    """``maps`` reading every tendon ``offset`` [m] longer: a calibration told apart."""
+    return TendonMaps(
+        tuple(dataclasses.replace(m, coef=(m.coef[0] + offset, *m.coef[1:])) for m in maps.maps)
+    )
+
+
+def coefs(maps):
+    return [m.coef for m in maps.maps]
+
+
+def record_with_the_lab(path, maps, rate_hz=50, seconds=0.5):
+    """A take recorded by ``LiveLab.start_recording`` (its header keeps ``maps``)."""
+    with LiveLab(maps=maps, rate_hz=rate_hz) as lab:
+        assert lab.connect("mock://?seed=4&speed=max") and lab.start(), lab.message
+        assert lab.start_recording(path) == path, lab.message
+        run(lab, seconds)
+    return path
+
+
+def test_a_replay_reconstructs_with_the_calibration_its_header_keeps(maps, tmp_path):
+    """It used to use the mock's maps and say so, with the take's own in its header."""
+    theirs = biased_maps(maps)
+    path = record_with_the_lab(tmp_path / "take.rec", theirs)
+    with LiveLab() as lab:  # no maps given: the recording's are the ones to use
+        assert lab.connect(f"replay://{path}?speed=max"), lab.message
+        assert coefs(lab.estimator.maps) == coefs(theirs) != coefs(maps)
+        assert "uses the recording's calibration" in lab.message, lab.message
+        assert "mock's calibration" not in lab.message and lab.level == "ok"
+        assert lab.start()
+        ticks = play_to_the_end(lab)
+    # the estimate is the take read with its own maps
+    want = StreamingReconstructor(dataclasses.replace(lab.estimator, maps=theirs))
+    whole = want.process(np.concatenate([t.block for t in ticks]))
+    np.testing.assert_allclose(ticks[-1].part.lengths[-1], whole.lengths[-1], atol=1e-12)
+
+
+def test_maps_passed_win_over_a_recordings_and_none_falls_back_to_the_mocks(maps, tmp_path):
+    path = record_with_the_lab(tmp_path / "take.rec", biased_maps(maps))
+    with LiveLab(maps=maps) as lab:
+        assert lab.connect(f"replay://{path}?speed=max"), lab.message
+        assert coefs(lab.estimator.maps) == coefs(maps)
+        assert "uses the maps passed, not the recording's calibration" in lab.message
+    bare = tmp_path / "bare.rec"
+    record_mock_take(bare, 0.3)  # no calibration in its header
+    with LiveLab() as lab:
+        assert lab.connect(f"replay://{bare}?speed=max"), lab.message
+        assert coefs(lab.estimator.maps) == coefs(maps)  # the mock's, as LiveLab() makes them
+        assert re.search(r"uses the mock's calibration: the recording holds none; pass "
+                         r"maps=TendonMaps\.load", lab.message), lab.message  # fmt: skip
+        assert lab.level == "warn"
+
+
+def test_a_replay_is_filtered_at_the_rate_it_was_recorded_at(maps, tmp_path):
+    """A 100 Hz take used to be filtered as if at the lab's 50 Hz: its 2 Hz low-pass
+    then let 4 Hz through."""
+    path = record_with_the_lab(tmp_path / "take.rec", maps, rate_hz=100)
+    samples = read_recording(path, progress=False).samples
+    assert np.median(np.diff(samples["t"])) == pytest.approx(0.01)
+    with LiveLab(maps=maps) as lab:  # rate_hz=50
+        assert lab.connect(f"replay://{path}?speed=max"), lab.message
+        assert lab.estimator.fs_hz == 100.0 and lab.rig.serial.rate_hz == 100
+        assert "filtered at the recording's 100 Hz" in lab.message, lab.message
+        assert lab.start()
+        ticks = play_to_the_end(lab)
+        whole = StreamingReconstructor(lab.estimator).process(samples)
+        np.testing.assert_allclose(ticks[-1].part.lengths[-1], whole.lengths[-1], atol=1e-12)
+        # a live board after it streams at the rate asked, and is filtered at it again
+        assert lab.connect("mock://?seed=1&speed=max") and lab.start(), lab.message
+        assert lab.estimator.fs_hz == lab.rate_hz == 50
+        run(lab, 0.5)
+        assert np.median(np.diff(lab.estimate.t)) == pytest.approx(1 / 50)
+        # a take too slow for the 2 Hz low-pass: filtered at the lab's rate, and said
+        record_mock_take(tmp_path / "slow.rec", 2.0, rate_hz=4)
+        assert lab.connect(f"replay://{tmp_path / 'slow.rec'}?speed=max"), lab.message
+        assert lab.estimator.fs_hz == 50 and lab.level == "warn"
+        assert "It streamed at 4 Hz but is filtered as if at 50 Hz: cutoff_hz" in lab.message
 
 
 def test_messages_and_state_changes_reach_the_callbacks(maps):

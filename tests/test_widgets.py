@@ -622,6 +622,25 @@ def test_a_short_recording_at_speed_max_fills_the_plot_and_says_it_ended(make_pa
     assert "Lost the rig" not in panel.status.value and panel.start_button.disabled
 
 
+def test_a_replay_uses_the_calibration_and_rate_it_was_recorded_with(make_panel, maps,
+                                                                    tmp_path):  # fmt: skip
+    """A panel's take played in a panel with no maps of its own: it used to be read with
+    the mock's maps ("This panel uses the mock's calibration") and filtered at 50 Hz."""
+    theirs = TendonMaps(
+        tuple(dataclasses.replace(m, coef=(m.coef[0] + 4e-3, *m.coef[1:])) for m in maps.maps)
+    )
+    recorder = make_panel(seed=5, maps=theirs, rate_hz=100, viewer=False)
+    path = recorder.start_recording(tmp_path / "take.rec")
+    run(recorder, 0.5)
+    recorder.close()
+    panel = make_panel(url=f"replay://{path}?speed=max", stream=False, viewer=False, maps=None)
+    assert panel.connect(), panel.message
+    assert [m.coef for m in panel.estimator.maps.maps] == [m.coef for m in theirs.maps]
+    assert panel.estimator.fs_hz == 100.0 and panel.rate_hz == 50
+    assert "uses the recording's calibration" in panel.message, panel.message
+    assert "recording's 100 Hz" in panel.message and "mock's" not in panel.message
+
+
 def test_history_holds_one_row_per_tick(make_panel):
     panel = make_panel(seed=14)
     assert len(panel.history()["t"]) == 0

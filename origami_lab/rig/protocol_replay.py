@@ -32,8 +32,27 @@ def _parse(url: str) -> tuple[str, float | None]:
     return path, opts["speed"]
 
 
+def _rate_hz(t: np.ndarray) -> int | None:
+    """The stream rate [Hz] of frames at board times ``t`` [s]: one over the median step
+    between samples (frames that are not samples take no time), to a whole Hz as boards
+    stream; None without two samples."""
+    dt = np.diff(t)
+    dt = dt[dt > 0]
+    return max(1, round(1.0 / float(np.median(dt)))) if len(dt) else None
+
+
 class Serial(VirtualLine):
-    """A serial port that plays back a recording (see the module docstring)."""
+    """A serial port that plays back a recording (see the module docstring).
+
+    Attributes
+    ----------
+    header : dict
+        The recording's header (:func:`~origami_lab.rig.recording.read_header`).
+    rate_hz : int or None
+        The rate the recording streamed at [Hz], from its samples' board times (a take
+        streamed at several rates gives the rate of most of its samples); None without two
+        samples.
+    """
 
     def open(self) -> None:
         if self.is_open:
@@ -62,6 +81,7 @@ class Serial(VirtualLine):
         # starts its clock again, and its second boot follows the first
         t = np.concatenate([[0.0], np.cumsum(np.maximum(np.diff(t), 0.0))])
         self._times = np.concatenate([[0.0], t])
+        self.rate_hz = _rate_hz(t)
         self._pos = 0
         self.paced_by_reader = self.speed is None
         self._lock = threading.Lock()
