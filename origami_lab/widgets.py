@@ -255,7 +255,7 @@ class LabPanel:
             options=self._url_options(url),
             description="rig",
             ensure_option=False,
-            layout=w.Layout(width=f"{min(max(320, 110 + 8 * len(url)), 600)}px"),  # url in full
+            layout=w.Layout(width=f"{min(max(320, 120 + 10 * len(url)), 640)}px"),  # url in full
         )
         self.ports_button = w.Button(
             description="↻ ports", tooltip="look for boards again", layout=w.Layout(width="80px")
