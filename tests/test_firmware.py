@@ -407,20 +407,31 @@ def test_watchdog_stops_motors_after_500_ms(built):
 
 
 def test_watchdog_quiet_while_host_talks(built):
-    """Frames every 100 ms of board time keep the motors running."""
-    with open_sim(keepalive=False) as r:
-        h = r.serial.harness
-        r.start_stream(100)
-        r.set_motors([0.5, 0.0, 0.0])
-        t_end = None
-        while True:
-            s = r.read_for(0.1, timeout=WAIT)
-            t_end = t_end or s["t"][0] + 1.5
-            r.ping(timeout=WAIT)  # a well-formed frame feeds the watchdog
-            if s["t"][-1] > t_end:
-                break
-        assert not np.any(s["flags"] & wire.FLAG_WATCHDOG)
-        assert h.stby == 1 and h.motors[0].in1 == 1
+    """Frames every 100 ms of board time keep the motors running.
+
+    A host starved by a loaded machine can leave the simulated chip 500 ms without a
+    frame, and then the watchdog is right to fire: such a run (a wall-clock gap between
+    pings of 0.4 s or more) is done again, up to three times, never counted as a pass.
+    """
+    for _ in range(3):
+        with open_sim(keepalive=False) as r:
+            h = r.serial.harness
+            r.start_stream(100)
+            r.set_motors([0.5, 0.0, 0.0])
+            t_end, last, worst = None, time.monotonic(), 0.0
+            while True:
+                s = r.read_for(0.1, timeout=WAIT)
+                t_end = t_end or s["t"][0] + 1.5
+                r.ping(timeout=WAIT)  # a well-formed frame feeds the watchdog
+                now = time.monotonic()
+                worst, last = max(worst, now - last), now
+                if s["t"][-1] > t_end:
+                    break
+            if worst < 0.4:
+                assert not np.any(s["flags"] & wire.FLAG_WATCHDOG)
+                assert h.stby == 1 and h.motors[0].in1 == 1
+                return
+    pytest.fail(f"the host could not ping every 0.4 s in three runs (a gap of {worst:.2f} s)")
 
 
 # --------------------------------------------------------------------------- garbage
