@@ -479,7 +479,8 @@ class LiveLab:
         self.message = ""
         self.level = "info"
         self.n_steps = 0
-        self._played: list = [0, None, None]  # samples read since start, first and last t [s]
+        # samples read since start, board time they span [s] (each boot's), the last t [s]
+        self._played: list = [0, 0.0, None]
         self._live = StreamingReconstructor(estimator)
         self._limiter = RateLimiter(command_interval)
         self._history: deque = deque(maxlen=20_000)
@@ -596,9 +597,9 @@ class LiveLab:
         if rig is not None:
             rig.close()
         if rig is not None and plays_a_recording(rig):
-            n, t0, t1 = self._played
+            n, seconds, _ = self._played
             played = (
-                f"played {n} samples, {t1 - t0:.1f} s of board time; history() and the plot "
+                f"played {n} samples, {seconds:.1f} s of board time; history() and the plot "
                 "keep them"
                 if n
                 else "no sample was played"
@@ -623,7 +624,7 @@ class LiveLab:
                 return False
             self._live.reset()
             self._history.clear()
-            self._played = [0, None, None]
+            self._played = [0, 0.0, None]
             recording = plays_a_recording(self.rig)
             try:
                 if not recording:
@@ -819,10 +820,7 @@ class LiveLab:
             part = self._live.process(block)
             self.estimate = part
             self.n_steps += 1
-            played = self._played
-            played[0] += len(block)
-            played[1] = float(block["t"][0]) if played[1] is None else played[1]
-            played[2] = float(block["t"][-1])
+            self._count_played(block["t"])
             truth = self.rig.truth()
             duties = None
             if self.target is not None and self._limiter.ready(float(block["t"][-1])):
@@ -837,6 +835,16 @@ class LiveLab:
                 self.duties = duties
             rows = self._remember(part, truth)
         return Tick(part, block, truth, duties, rows)
+
+    def _count_played(self, t: np.ndarray) -> None:
+        """Count a block's samples (board times ``t`` [s]) as played, and the board time
+        they cover: every step forward from the sample before, none back (a board that
+        rebooted starts its clock again, and the time before is played all the same)."""
+        played = self._played
+        steps = np.diff(t if played[2] is None else np.append(played[2], t))
+        played[0] += len(t)
+        played[1] += float(steps[steps > 0].sum())
+        played[2] = float(t[-1])
 
     def _remember(self, part: Trajectory, truth) -> int:
         """History rows of the block just read: its last sample, and one per

@@ -25,7 +25,8 @@ from origami_lab.live_lab import (
     reach_interval,
 )
 from origami_lab.reconstruction import StreamingReconstructor
-from origami_lab.rig.recording import read_recording
+from origami_lab.rig import wire
+from origami_lab.rig.recording import read_header, read_recording
 
 G = ManipulatorGeometry()
 STEP_S = 0.05  # board time one step() reads from a speed=max mock
@@ -204,6 +205,27 @@ def test_a_short_recording_at_speed_max_plays_whole_into_the_history(make_lab, t
         r"board time; history\(\) and the plot keep them\. Connect again to play it again\.",
         lab.message,
     ), lab.message
+
+
+def test_the_end_of_a_recording_with_a_reboot_counts_both_boots_board_time(make_lab, tmp_path):
+    """A board that rebooted mid-take starts its clock again: the end said the first
+    sample's time to the last one's (takes of 1.0 and 0.3 s read "0.3 s")."""
+    first, second = tmp_path / "first.rec", tmp_path / "second.rec"
+    hello, _ = record_mock_take(first, 1.0)
+    record_mock_take(second, 0.3)
+    fields = {f.name: hello[f.name] for f in wire.MESSAGES["HELLO"].fields if f.name in hello}
+    both = tmp_path / "rebooted.rec"
+    reboot = wire.encode("HELLO", 0, **fields)
+    both.write_bytes(first.read_bytes() + reboot + read_header(second)[1])
+    samples = read_recording(both, progress=False).samples
+    boots = [read_recording(p, progress=False).samples["t"] for p in (first, second)]
+    seconds = sum(t[-1] - t[0] for t in boots)  # each boot's first sample to its last
+    assert 1.2 < seconds < 1.5 and boots[1][-1] - boots[0][0] < 0.5  # (what it said)
+    lab = make_lab(url=f"replay://{both}?speed=max")
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == len(samples)
+    said = f"played {len(samples)} samples, {seconds:.1f} s of board time;"
+    assert said in lab.message, lab.message
 
 
 def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
