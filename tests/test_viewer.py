@@ -229,6 +229,16 @@ def test_trail_keeps_newest_first_and_spaced(scene):
     assert np.all(np.diff(scales) < 0)  # older is smaller
 
 
+def test_trail_takes_a_tip_only_when_it_moved_step_as_before():
+    """A tip whose distance cannot be told (NaN) is not a move: the trail keeps its
+    points, as np.linalg.norm(...) >= step kept them (the faster check took it)."""
+    trail = TipTrail(length=3, step=1e-3)
+    trail.push([0, 0, 0.15])
+    for bad in ([0, 0, np.nan], [np.nan] * 3):
+        assert trail.push(bad).tolist() == [[0, 0, 0.15]]
+    assert trail.push([0, 0, 0.152]).tolist() == [[0, 0, 0.152], [0, 0, 0.15]]
+
+
 def test_bad_configs_name_the_problem(scene):
     with pytest.raises(ValueError, match="Config of scalars"):
         scene.transforms(kinematics.Config(np.array([0.1, 0.2]), 0.0, 0.0))

@@ -319,7 +319,8 @@ class TipTrail:
         tip = np.asarray(tip, dtype=float).reshape(1, 3)
         if len(self._points):
             move = tip[0] - self._points[0]
-            if np.sqrt(move @ move) < self.step:  # the distance, as np.linalg.norm takes it
+            # the distance, as np.linalg.norm takes it; NaN (no distance) is no move either
+            if not np.sqrt(move @ move) >= self.step:
                 return self._points
         self._points = np.concatenate([tip, self._points])[: self.length]
         return self._points
