@@ -332,8 +332,10 @@ def plays_a_recording(rig) -> bool:
     """True when ``rig`` plays a recording back (``replay://``), not a rig that listens.
 
     A recording streams what it holds whether asked or not, ignores commands and ends:
-    :meth:`LiveLab.start` keeps the samples it has sent (they are the take), and its end
-    is an end, not a lost cable.
+    :meth:`LiveLab.start` keeps the samples it has sent (they are the take),
+    :meth:`LiveLab.step` sends it no motor command (one to a take that has ended would
+    read as a lost rig and drop the samples still to play), and its end is an end, not a
+    lost cable.
     """
     return isinstance(getattr(rig, "serial", None), protocol_replay.Serial)
 
@@ -823,7 +825,11 @@ class LiveLab:
             self._count_played(block["t"])
             truth = self.rig.truth()
             duties = None
-            if self.target is not None and self._limiter.ready(float(block["t"][-1])):
+            if (
+                self.target is not None
+                and not plays_a_recording(self.rig)  # (it cannot be steered, and it ends)
+                and self._limiter.ready(float(block["t"][-1]))
+            ):
                 duties = self.duties_for(part.lengths[-1])
                 try:
                     # each command lasts a few command intervals: renewed while the loop

@@ -245,6 +245,27 @@ def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
     assert lab.message.startswith("End of the recording") and "played" in lab.message
 
 
+def test_a_recording_played_with_a_target_keeps_its_samples_in_the_history(make_lab, tmp_path):
+    """A target set while a recording plays (a slider moved): the step sent its command
+    to a port that had ended, took that for a lost rig and dropped the block it had read,
+    so a take already played to its end (speed=1, Start pressed late) left no history
+    while the end said "history() and the plot keep them"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 0.5)
+    n = len(read_recording(path, progress=False).samples)
+    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
+    end = time.monotonic() + 30.0
+    while lab.rig.stats["connected"] and time.monotonic() < end:  # played to its end
+        time.sleep(0.05)
+    lab.set_target(np.full(3, G.rest_length - 0.01))
+    assert lab.start(), lab.message
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == n
+    assert all(t.duties is None for t in ticks)  # a recording is not steered
+    assert len(lab.history()["t"]) == sum(t.rows for t in ticks) >= 0.4 / HISTORY_ROW_S
+    assert lab.message.startswith("End of the recording") and lab.level == "info", lab.message
+
+
 def test_messages_and_state_changes_reach_the_callbacks(maps):
     said, changed = [], []
     lab = LiveLab(
