@@ -333,9 +333,9 @@ def plays_a_recording(rig) -> bool:
 
     A recording streams what it holds whether asked or not, ignores commands and ends:
     :meth:`LiveLab.start` keeps the samples it has sent (they are the take),
-    :meth:`LiveLab.step` sends it no motor command (one to a take that has ended would
-    read as a lost rig and drop the samples still to play), and its end is an end, not a
-    lost cable.
+    no motor command goes to it (:meth:`LiveLab.step`, :meth:`LiveLab.stop`,
+    :meth:`LiveLab.stop_motors`: one to a take that has ended would read as a lost rig and
+    drop the samples still to play), and its end is an end, not a lost cable.
     """
     return isinstance(getattr(rig, "serial", None), protocol_replay.Serial)
 
@@ -658,8 +658,9 @@ class LiveLab:
         with self.lock:
             if self.rig is not None and self.streaming:
                 try:
-                    self.rig.stop()
-                    self.rig.stop_stream()
+                    if not plays_a_recording(self.rig):  # (it streams on, and steers nothing)
+                        self.rig.stop()
+                        self.rig.stop_stream()
                 except RigDisconnected as e:
                     self._lost(e)
                     return
@@ -673,7 +674,7 @@ class LiveLab:
         with self.lock:
             self.target = None
             self.duties = np.zeros(self.n_tendons)
-            if self.rig is not None:
+            if self.rig is not None and not plays_a_recording(self.rig):
                 try:
                     self.rig.stop()
                 except RigDisconnected as e:

@@ -180,6 +180,17 @@ def play_to_the_end(lab, steps=200):
     raise AssertionError(f"the recording did not end in {steps} steps: {lab.message}")
 
 
+def played_before_start(make_lab, path):
+    """A lab connected to ``replay://path?speed=1`` whose port has played the take to its
+    end (the driver read it all meanwhile), not started."""
+    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
+    end = time.monotonic() + 30.0
+    while lab.rig.stats["connected"] and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not lab.rig.stats["connected"]
+    return lab
+
+
 def test_a_short_recording_at_speed_max_plays_whole_into_the_history(make_lab, tmp_path):
     """start() used to drop what the driver had read, and at speed=max that read played
     a 1 s take whole: the history stayed empty and the end read "Lost the rig"."""
@@ -233,11 +244,7 @@ def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
     than the wait before Start is wholly buffered, and its port already closed."""
     path = tmp_path / "take.rec"
     record_mock_take(path, 0.5)
-    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
-    end = time.monotonic() + 30.0
-    while lab.rig.stats["connected"] and time.monotonic() < end:  # played to its end
-        time.sleep(0.05)
-    assert not lab.rig.stats["connected"]
+    lab = played_before_start(make_lab, path)
     assert lab.start(), lab.message
     ticks = play_to_the_end(lab)
     assert sum(len(t.block) for t in ticks) == len(read_recording(path, progress=False).samples)
@@ -253,10 +260,7 @@ def test_a_recording_played_with_a_target_keeps_its_samples_in_the_history(make_
     path = tmp_path / "take.rec"
     record_mock_take(path, 0.5)
     n = len(read_recording(path, progress=False).samples)
-    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
-    end = time.monotonic() + 30.0
-    while lab.rig.stats["connected"] and time.monotonic() < end:  # played to its end
-        time.sleep(0.05)
+    lab = played_before_start(make_lab, path)
     lab.set_target(np.full(3, G.rest_length - 0.01))
     assert lab.start(), lab.message
     ticks = play_to_the_end(lab)
@@ -264,6 +268,24 @@ def test_a_recording_played_with_a_target_keeps_its_samples_in_the_history(make_
     assert all(t.duties is None for t in ticks)  # a recording is not steered
     assert len(lab.history()["t"]) == sum(t.rows for t in ticks) >= 0.4 / HISTORY_ROW_S
     assert lab.message.startswith("End of the recording") and lab.level == "info", lab.message
+
+
+@pytest.mark.parametrize("press", ["stop_motors", "stop"])
+def test_stopping_a_recording_that_has_ended_still_plays_what_it_holds(make_lab, tmp_path, press):
+    """Stop motors (or Stop, then Start) on a take already played to its end: the STOP_ALL
+    to its ended port read as a lost rig, and the end said "no sample was played"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 0.5)
+    n = len(read_recording(path, progress=False).samples)
+    lab = played_before_start(make_lab, path)
+    assert lab.start(), lab.message
+    getattr(lab, press)()
+    assert lab.rig is not None, lab.message
+    if not lab.streaming:
+        assert lab.start(), lab.message
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == n
+    assert f"played {n} samples" in lab.message, lab.message
 
 
 def test_messages_and_state_changes_reach_the_callbacks(maps):
