@@ -27,7 +27,8 @@ from origami_lab.live_lab import (
     reach_interval,
 )
 from origami_lab.reconstruction import StreamingReconstructor
-from origami_lab.rig.recording import read_recording
+from origami_lab.rig import wire
+from origami_lab.rig.recording import read_header, read_recording
 
 G = ManipulatorGeometry()
 STEP_S = 0.05  # board time one step() reads from a speed=max mock
@@ -181,6 +182,17 @@ def play_to_the_end(lab, steps=200):
     raise AssertionError(f"the recording did not end in {steps} steps: {lab.message}")
 
 
+def played_before_start(make_lab, path):
+    """A lab connected to ``replay://path?speed=1`` whose port has played the take to its
+    end (the driver read it all meanwhile), not started."""
+    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
+    end = time.monotonic() + 30.0
+    while lab.rig.stats["connected"] and time.monotonic() < end:
+        time.sleep(0.05)
+    assert not lab.rig.stats["connected"]
+    return lab
+
+
 def test_a_short_recording_at_speed_max_plays_whole_into_the_history(make_lab, tmp_path):
     """start() used to drop what the driver had read, and at speed=max that read played
     a 1 s take whole: the history stayed empty and the end read "Lost the rig"."""
@@ -208,16 +220,33 @@ def test_a_short_recording_at_speed_max_plays_whole_into_the_history(make_lab, t
     ), lab.message
 
 
+def test_the_end_of_a_recording_with_a_reboot_counts_both_boots_board_time(make_lab, tmp_path):
+    """A board that rebooted mid-take starts its clock again: the end said the first
+    sample's time to the last one's (takes of 1.0 and 0.3 s read "0.3 s")."""
+    first, second = tmp_path / "first.rec", tmp_path / "second.rec"
+    hello, _ = record_mock_take(first, 1.0)
+    record_mock_take(second, 0.3)
+    fields = {f.name: hello[f.name] for f in wire.MESSAGES["HELLO"].fields if f.name in hello}
+    both = tmp_path / "rebooted.rec"
+    reboot = wire.encode("HELLO", 0, **fields)
+    both.write_bytes(first.read_bytes() + reboot + read_header(second)[1])
+    samples = read_recording(both, progress=False).samples
+    boots = [read_recording(p, progress=False).samples["t"] for p in (first, second)]
+    seconds = sum(t[-1] - t[0] for t in boots)  # each boot's first sample to its last
+    assert 1.2 < seconds < 1.5 and boots[1][-1] - boots[0][0] < 0.5  # (what it said)
+    lab = make_lab(url=f"replay://{both}?speed=max")
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == len(samples)
+    said = f"played {len(samples)} samples, {seconds:.1f} s of board time;"
+    assert said in lab.message, lab.message
+
+
 def test_a_recording_that_ended_before_start_still_plays(make_lab, tmp_path):
     """At speed=1 the driver reads a replay from the moment it opens: a take shorter
     than the wait before Start is wholly buffered, and its port already closed."""
     path = tmp_path / "take.rec"
     record_mock_take(path, 0.5)
-    lab = make_lab(url=f"replay://{path}?speed=1", start=False)
-    end = time.monotonic() + 30.0
-    while lab.rig.stats["connected"] and time.monotonic() < end:  # played to its end
-        time.sleep(0.05)
-    assert not lab.rig.stats["connected"]
+    lab = played_before_start(make_lab, path)
     assert lab.start(), lab.message
     ticks = play_to_the_end(lab)
     assert sum(len(t.block) for t in ticks) == len(read_recording(path, progress=False).samples)
@@ -302,6 +331,42 @@ def test_a_replay_is_filtered_at_the_rate_it_was_recorded_at(maps, tmp_path):
         assert lab.connect(f"replay://{tmp_path / 'slow.rec'}?speed=max"), lab.message
         assert lab.estimator.fs_hz == 50 and lab.level == "warn"
         assert "It streamed at 4 Hz but is filtered as if at 50 Hz: cutoff_hz" in lab.message
+
+
+def test_a_recording_played_with_a_target_keeps_its_samples_in_the_history(make_lab, tmp_path):
+    """A target set while a recording plays (a slider moved): the step sent its command
+    to a port that had ended, took that for a lost rig and dropped the block it had read,
+    so a take already played to its end (speed=1, Start pressed late) left no history
+    while the end said "history() and the plot keep them"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 0.5)
+    n = len(read_recording(path, progress=False).samples)
+    lab = played_before_start(make_lab, path)
+    lab.set_target(np.full(3, G.rest_length - 0.01))
+    assert lab.start(), lab.message
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == n
+    assert all(t.duties is None for t in ticks)  # a recording is not steered
+    assert len(lab.history()["t"]) == sum(t.rows for t in ticks) >= 0.4 / HISTORY_ROW_S
+    assert lab.message.startswith("End of the recording") and lab.level == "info", lab.message
+
+
+@pytest.mark.parametrize("press", ["stop_motors", "stop"])
+def test_stopping_a_recording_that_has_ended_still_plays_what_it_holds(make_lab, tmp_path, press):
+    """Stop motors (or Stop, then Start) on a take already played to its end: the STOP_ALL
+    to its ended port read as a lost rig, and the end said "no sample was played"."""
+    path = tmp_path / "take.rec"
+    record_mock_take(path, 0.5)
+    n = len(read_recording(path, progress=False).samples)
+    lab = played_before_start(make_lab, path)
+    assert lab.start(), lab.message
+    getattr(lab, press)()
+    assert lab.rig is not None, lab.message
+    if not lab.streaming:
+        assert lab.start(), lab.message
+    ticks = play_to_the_end(lab)
+    assert sum(len(t.block) for t in ticks) == n
+    assert f"played {n} samples" in lab.message, lab.message
 
 
 def test_messages_and_state_changes_reach_the_callbacks(maps):
