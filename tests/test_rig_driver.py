@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 import serial
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from origami_lab import rig
 from origami_lab.rig import protocol_mock, wire
-from origami_lab.rig.driver import HOLD_S, KEEPALIVE_S, TimeUnwrapper
+from origami_lab.rig.driver import HOLD_S, KEEPALIVE_S, LOOK_S, TimeUnwrapper
 
 MAX = "mock://?seed={seed}&speed=max"
 
@@ -481,3 +484,251 @@ def test_a_hold_has_an_upper_bound_so_no_number_switches_the_lapse_off():
             with pytest.raises(ValueError, match=r"at most 10 s \(MAX_HOLD_S\)"):
                 r.set_motors([0.1, 0.0, 0.0], hold=hold)
         r.set_motors([0.1, 0.0, 0.0], hold=MAX_HOLD_S)  # the bound itself is allowed
+
+
+# ------------------------------------------------------- a caller that reads regularly
+# Behind mock:// in real time the caller's read() reads the port itself (PULLED_LOOK_S):
+# the reader thread sleeps until a duty the reads would leave undone falls due.
+
+REAL = "mock://?seed={seed}&speed=1"
+
+
+def _reader_port_calls(r) -> list[str]:
+    """Record each read and in_waiting the reader thread makes on ``r``'s port."""
+    calls: list[str] = []
+    ser, cls = r.serial, type(r.serial)
+    read = ser.read
+
+    def counted_read(size=1):
+        if threading.current_thread() is r._thread:
+            calls.append("read")
+        return read(size)
+
+    class Counted(cls):
+        @property
+        def in_waiting(self):
+            if threading.current_thread() is r._thread:
+                calls.append("in_waiting")
+            return cls.in_waiting.fget(self)
+
+    ser.read = counted_read
+    ser.__class__ = Counted
+    return calls
+
+
+def _consecutive(s) -> bool:
+    return bool(np.all(np.diff(s["seq"].astype(int)) % 65536 == 1))
+
+
+def test_a_caller_reading_20_times_a_second_leaves_the_reader_asleep():
+    """Issue 12: a panel's step (read, then a command, 20 times a second) woke the reader
+    as well, about 22 times a second. Now the step reads the port itself and the reader
+    sleeps through 1.5 s of it (it would look at the port 30 times)."""
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(50)
+        r.read(timeout=1.0)
+        calls = _reader_port_calls(r)
+        looks0 = r.reader_looks
+        got = []
+        for _ in range(30):
+            got.append(r.read())
+            r.set_motors([0.2, 0.0, 0.0], hold=0.5)
+            time.sleep(0.05)
+        looks = r.reader_looks - looks0
+        s = np.concatenate(got)
+        stats = r.stats
+    assert len(calls) <= 6, calls  # ~32 reads and as many in_waiting before
+    assert looks <= 15, looks  # a keepalive falls due 0.2 s after each command: ~7 per s
+    assert len(s) >= 50 and _consecutive(s)
+    assert not _flag(s, wire.FLAG_WATCHDOG).any() and stats["lapsed_commands"] == 0
+
+
+@pytest.mark.parametrize("hold", [0.4, 1.2])
+def test_a_hold_slept_through_runs_for_its_hold_then_stops(hold):
+    """A student's ``set_motors(d, hold=H); time.sleep(H)`` after reads: nobody reads,
+    so the reader keeps the command alive (no watchdog trip, though H may exceed its
+    500 ms) and stops it within its hold, whether it is still backed off (0.4 s, under
+    PULLED_LOOK_S) or has taken the reading over (1.2 s)."""
+    rate = 100
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(rate)
+        r.read(timeout=1.0)
+        for _ in range(4):  # a caller that reads: the reader backs off
+            r.read()
+            time.sleep(0.05)
+        before = r.read()
+        t_cmd = r.latest()["t"]
+        r.set_motors([0.2, 0.0, 0.0], hold=hold)
+        time.sleep(hold + 0.3)
+        s = np.concatenate([before, r.read()])
+        stats = r.stats
+    assert _consecutive(s)
+    t_off = _stopped_at(s, t_cmd)
+    assert hold - LOOK_S - 2 / rate <= t_off - t_cmd <= hold + 1 / rate + 1e-9, t_off - t_cmd
+    assert not _flag(s, wire.FLAG_WATCHDOG).any()  # kept alive, then stopped by the driver
+    assert stats["lapsed_commands"] == 1
+
+
+def test_keepalives_go_out_from_the_callers_reads():
+    """A command held 2 s, given once, while a caller reads 20 times a second: its reads
+    send the keepalives (the reader sleeps), and the board's watchdog never trips."""
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(100)
+        r.read(timeout=1.0)
+        r.read()
+        sent = []
+        send = r._send
+
+        def recorded(name, **fields):
+            sent.append((name, threading.current_thread()))
+            send(name, **fields)
+
+        r._send = recorded
+        r.set_motors([0.2, 0.0, 0.0], hold=2.0)
+        got = []
+        for _ in range(30):
+            got.append(r.read())
+            time.sleep(0.05)
+        s = np.concatenate(got)
+    keepalives = [th is threading.main_thread() for name, th in sent[1:] if name == "SET_MOTORS"]
+    assert len(keepalives) >= 5 and sum(keepalives) > 0.7 * len(keepalives), keepalives
+    assert not _flag(s, wire.FLAG_WATCHDOG).any()
+    assert np.all(s["motors"][5:, 0] == pytest.approx(0.2))
+
+
+def test_two_callers_and_the_reader_lose_duplicate_and_reorder_no_sample():
+    """Two threads read() as fast as they can while a third waits with a timeout (so the
+    reader reads too): every sample the board sent comes out once, each thread's in order."""
+    with rig.open_rig(REAL.format(seed=4)) as r:
+        r.start_stream(200)
+        stop = threading.Event()
+        blocks: dict[str, list] = {"a": [], "b": [], "waiter": []}
+
+        def caller(name):
+            while not stop.is_set():
+                blocks[name].append(r.read())
+                time.sleep(0.001)
+
+        threads = [threading.Thread(target=caller, args=(k,)) for k in ("a", "b")]
+        for th in threads:
+            th.start()
+        for _ in range(10):
+            blocks["waiter"].append(r.read(timeout=0.05))
+            time.sleep(0.05)
+        stop.set()
+        for th in threads:
+            th.join()
+        r.stop_stream()
+        r.ping()  # its PONG comes after every sample the board sent
+        blocks["waiter"].append(r.read())
+        sent, overruns = r.serial.firmware.samples_sent, r.stats["overruns"]
+    for parts in blocks.values():
+        mine = np.concatenate(parts)
+        assert np.all(np.diff(mine["t"]) > 0)
+    every = np.concatenate([b for parts in blocks.values() for b in parts])
+    seq = np.sort(every["seq"].astype(int))
+    assert overruns == 0 and len(every) == sent > 100
+    np.testing.assert_array_equal(seq, np.arange(seq[0], seq[0] + sent))
+    assert len(blocks["a"]) > 50 and len(blocks["b"]) > 50
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    ops=st.lists(
+        st.one_of(st.floats(0.0, 0.08), st.sampled_from(["read", "pull", "look", "backed"])),
+        min_size=1,
+        max_size=40,
+    )
+)
+def test_any_interleaving_of_reads_and_looks_hands_every_sample_out_once_in_order(ops):
+    """On a simulated clock: advances (a float, [s]), the caller's read(), a pull, a look
+    of the active reader and one of the backed-off reader, in any order (the reader thread
+    runs too): the samples read are every one the board sent, in order."""
+    with rig.open_rig(REAL.format(seed=2)) as r:
+        ser = r.serial
+        clock = [ser._now()]
+        ser._now = lambda: clock[0]
+        r.start_stream(400)
+        got = []
+        for op in ops:
+            if isinstance(op, float):
+                clock[0] += op
+            elif op == "read":
+                got.append(r.read())
+            elif op == "pull":
+                r._pull_now()
+            else:
+                with r._pump_lock:
+                    r._read_once(pull=op == "backed")
+        clock[0] += 0.01
+        with r._pump_lock:
+            r._read_once(pull=True)
+        got.append(r.read())
+        sent = ser.firmware.samples_sent
+    s = np.concatenate(got)
+    assert len(s) == sent and (sent == 0 or _consecutive(s))
+    assert np.all(np.diff(s["t"]) > 0)
+
+
+def test_a_lost_port_raises_after_the_buffered_samples_while_a_caller_reads():
+    with rig.open_rig("mock://?seed=1&speed=1&disconnect_after=0.6") as r:
+        r.start_stream(100)
+        got = []
+        with pytest.raises(rig.RigDisconnected, match="disconnected"):
+            while True:
+                got.append(r.read())
+                time.sleep(0.05)
+        s = np.concatenate(got)
+        assert _consecutive(s) and s["t"][-1] <= 0.6 and len(s) >= 50
+        assert not r.stats["connected"]
+
+
+def test_a_board_reset_is_handled_by_the_callers_reads():
+    """A HELLO (the board reset) that a caller's read finds: counted, the command
+    dropped (the board booted with its motors off), the stream asked for again."""
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(50)
+        r.read(timeout=1.0)
+        r.set_motors([0.2, 0.0, 0.0], hold=2.0)
+        for _ in range(3):
+            r.read()
+            time.sleep(0.05)
+        with r.serial._lock:
+            r.serial._emit(r.serial.firmware.boot())
+        got = []
+        for _ in range(10):
+            got.append(r.read())
+            time.sleep(0.05)
+        after = np.concatenate(got)
+        assert r.stats["board_resets"] == 1 and r._hold is None
+        assert 5 <= after["seq"][-1] <= len(after)  # streaming again, counted from the boot
+        assert not after["motors"][-3:].any()
+
+
+def test_a_recording_is_flushed_while_nobody_reads(tmp_path):
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(50)
+        r.read(timeout=1.0)
+        r.read()
+        rec = r.record(tmp_path / "take.bin", flush_s=0.1)
+        size = rec.flushed_bytes
+        time.sleep(0.4)  # under PULLED_LOOK_S: the reader is still backed off
+        assert rec.flushed_bytes > size + 10 * wire.frame_size("SAMPLE")
+
+
+def test_a_wait_after_a_read_is_served_at_once():
+    """read(timeout) and ping() right after a read() wake the backed-off reader."""
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(50)
+        r.read(timeout=1.0)
+        r.read()
+        assert len(r.read(timeout=0.3))
+        r.read()
+        assert r.ping(timeout=0.3) < 0.3
+
+
+def test_only_a_real_time_or_slower_mock_is_read_by_its_caller():
+    for url, pulled in (("mock://?speed=1", True), ("mock://?speed=0.5", True),
+                        ("mock://?speed=4", False), ("mock://?speed=max", False)):  # fmt: skip
+        with rig.open_rig(url) as r:
+            assert r._pull is pulled, url

@@ -17,7 +17,11 @@ into a bounded buffer; when the buffer is full the oldest samples are dropped (c
 as the host reads, the reader reads only while someone waits for data
 (:meth:`Rig.read` with a timeout, :meth:`Rig.read_for`, :meth:`Rig.ping`), so the
 simulation stands still between the host's calls and commands land where they were
-given.
+given. Behind a port that may be read by its caller (``mock://`` in real time or slower,
+see :data:`PULLED_LOOK_S`), :meth:`Rig.read` reads the port itself, in its caller's thread;
+the reader then only wakes for what is due when nobody reads (a keepalive, a hold's stop,
+a recording's flush) and takes over the reading when nobody has read for
+:data:`PULLED_LOOK_S`.
 """
 
 from __future__ import annotations
@@ -77,6 +81,34 @@ IDLE_LOOK_S = 0.2
 """With no stream asked and no motor command to tend, the reader waits this long [s]
 between looks that found nothing (a board sends nothing unasked but a HELLO after a
 reset, or an ERROR): an idle rig costs next to nothing. Any command sent wakes it."""
+
+PULLED_LOOK_S = 0.5
+"""Behind a port its caller may read (a ``pull_by_caller`` port: ``mock://`` at ``speed``
+≤ 1), each :meth:`Rig.read` reads what the port has, decodes it and tends the motors in
+the caller's thread, as a paced port's caller does. While someone reads so, the reader
+thread sleeps until the first thing the reads would no longer do for it falls due: a
+keepalive (:data:`KEEPALIVE_S` after the last command sent), a hold's stop, a
+recording's flush (``flush_s``), or this long [s] after the last read, when it takes
+over the reading again (a lost port, a board's reset HELLO, the samples of a student who
+only sleeps). So a panel reading 20 times a second wakes one thread per update, not two.
+Someone waiting for data (:meth:`Rig.read` with a timeout, :meth:`Rig.read_for`,
+:meth:`Rig.ping`) has the reader read for them as on any port.
+
+Only ports that declare it are read so: behind a simulated chip (``sim://``) or a board,
+board time may run faster than the wall clock the reader's sleep is planned in (a
+simulated chip runs as fast as its host lets it), and a USB port's driver may block a read
+that the caller's thread must not wait for."""
+
+PULL_GRACE_S = 0.05
+"""A reader backed off for a caller's reads (:data:`PULLED_LOOK_S`) leaves each duty this
+much longer [s] to the caller's next read, as late as a reader that looks every 50 ms
+(the port's read timeout) may do it: a keepalive goes out within 0.25 s of the last
+command (the watchdog bites at 0.5 s), a hold's stop at least ``LOOK_S - PULL_GRACE_S``
+before the hold ends."""
+
+_MIN_LOOK_S = 0.005
+"""A reader backed off for a caller's reads (:data:`PULLED_LOOK_S`) looks no more often
+than this [s], whatever falls due (a duty its look could not settle is looked at again)."""
 
 _PACED_STEP_S = 0.05
 """Board time one read of a paced port runs the simulation [s] when its read timeout is
@@ -238,7 +270,14 @@ class Rig:
         self._last_rx_wall = -math.inf  # wall time the newest sample arrived
         self._hold: list[float] | None = None  # [hold s, wall at send, board at send or nan]
         self._lapsed = 0
-        self._pump_lock = threading.Lock()
+        self._pump_lock = threading.Lock()  # one thread at a time reads, decodes, stores
+        self._pull = not self._paced and bool(getattr(ser, "pull_by_caller", False))
+        self._last_pull = -math.inf  # wall time a caller's read() last read the port
+        self._waiters = 0  # callers waiting for the reader (read with a timeout, ping)
+        self._plan: float | None = None  # wall time a backed-off reader will look next
+        self._looked = -math.inf  # wall time a backed-off reader last read the port
+        self.reader_looks = 0
+        """How many times the reader thread has woken to look at the port or its duties."""
         self._recorder = None
         self._rec_lock = threading.Lock()
         self._closing = False
@@ -391,6 +430,7 @@ class Rig:
             self._hold = (
                 [float(hold), self._last_tx_wall, self._board_at_send()] if running else None
             )
+        self._replan()
 
     def _board_at_send(self) -> float:
         """Board time [s] of a command sent now, as far as the host knows (else NaN)."""
@@ -412,8 +452,17 @@ class Rig:
         """Round-trip time of a PING [s] (wall clock)."""
         token = int(time.monotonic_ns() & 0xFFFFFFFF)
         t0 = time.monotonic()
-        self._send("PING", token=token)
-        self._wake.set()  # the reader looks now, not after its gathering wait
+        with self._cond:
+            self._waiters += 1  # a reader backed off for a caller's reads reads again
+        try:
+            self._send("PING", token=token)
+            self._wake.set()  # the reader looks now, not after its gathering wait
+            return self._await_pong(token, t0, timeout)
+        finally:
+            with self._cond:
+                self._waiters -= 1
+
+    def _await_pong(self, token: int, t0: float, timeout: float) -> float:
         deadline = t0 + timeout
         while True:
             with self._cond:
@@ -435,7 +484,14 @@ class Rig:
         """The background thread of an ordinary port."""
         stats = self._decoder.stats
         seen = stats["bytes"]
-        while not self._closing and self._read_once():
+        while not self._closing:
+            self.reader_looks += 1
+            if self._pull and self._backed_off():
+                seen = stats["bytes"]
+                continue
+            with self._pump_lock:
+                if not self._read_once():
+                    break
             if self._stream_rate is not None and stats["bytes"] != seen:
                 # bytes came in just now: let the next frames gather (see GATHER_S)
                 self._wake.wait(self._gather_s)
@@ -448,18 +504,85 @@ class Rig:
                 self._wake.clear()
             seen = stats["bytes"]
 
+    def _backed_off(self) -> bool:
+        """While a caller reads the port itself (:data:`PULLED_LOOK_S`): sleep until
+        the first duty its reads would leave undone falls due, then do it (read what the
+        port has, tend the motors, feed the recording) and return True. False once nobody
+        has read for :data:`PULLED_LOOK_S`, or someone waits for the reader."""
+        self._plan = None  # a command given from here on wakes the sleep planned below
+        self._wake.clear()
+        now = time.monotonic()
+        if self._waiters or self._gone is not None or now - self._last_pull >= PULLED_LOOK_S:
+            return False
+        due = max(self._due_at(now), self._looked + _MIN_LOOK_S)
+        if due > now:
+            self._plan = due
+            self._wake.wait(due - now)
+            return True
+        with self._pump_lock:  # due now: what the caller's next read would have done
+            if not self._closing:
+                self._looked = time.monotonic()
+                self._read_once(pull=True)
+        return True
+
+    def _due_at(self, now: float) -> float:
+        """Wall time [s] of the first thing a caller's reads do that the reader must do
+        if they stop: a keepalive, a hold's stop (as :meth:`_tend_motors` decides it,
+        board time taken to run no faster than wall time), a recording's flush, or the
+        look that finds nobody reads any more."""
+        due = self._last_pull + PULLED_LOOK_S - PULL_GRACE_S
+        hold = self._hold
+        if hold is not None and self._keepalive:
+            length, wall0, board0 = hold
+            if not math.isnan(board0) and now - self._last_rx_wall < 2 * LOOK_S:
+                left = board0 + length - self._unwrap.last_t  # as of the newest sample
+                due = min(due, self._last_rx_wall + left - LOOK_S)
+            else:
+                due = min(due, wall0 + length - LOOK_S)
+            if self._duties.any():
+                due = min(due, self._last_tx_wall + KEEPALIVE_S)
+        rec = self._recorder
+        if rec is not None:  # (a look that found nothing to flush counts as one)
+            due = min(due, max(rec._last_flush, self._looked) + rec.flush_s)
+        return due + PULL_GRACE_S
+
+    def _replan(self) -> None:
+        """Wake a backed-off reader whose planned look comes after a duty just given."""
+        if self._pull:
+            plan = self._plan
+            if plan is None or self._due_at(time.monotonic()) < plan:
+                self._wake.set()
+
     def _pump(self) -> None:
         """One read of a paced port (mock speed=max), in the caller's thread."""
         with self._pump_lock:
             if self._gone is None and not self._closing:
                 self._read_once()
 
-    def _read_once(self) -> bool:
-        """Read what the port has, decode and store it; False once the port is gone."""
+    def _pull_now(self) -> None:
+        """Read what a ``pull_by_caller`` port has, in the caller's thread, unless the
+        reader is reading it right now (its samples then come with the next read)."""
+        if not self._pump_lock.acquire(blocking=False):
+            return
+        try:
+            if self._gone is None and not self._closing:
+                self._last_pull = time.monotonic()
+                self._read_once(pull=True)
+        finally:
+            self._pump_lock.release()
+
+    def _read_once(self, pull: bool = False) -> bool:
+        """Read what the port has, decode and store it; False once the port is gone.
+
+        ``pull``: only what is waiting, without waiting (the caller's thread, or a reader
+        backed off for it). The pump lock is held."""
         ser = self.serial
         try:
-            # paced: one read runs the simulation for a read timeout (or 4 KiB)
-            data = ser.read(4096 if self._paced else max(1, min(ser.in_waiting, 4096)))
+            if pull:
+                n = ser.in_waiting
+                data = ser.read(n) if n else b""
+            else:  # paced: one read runs the simulation for a read timeout (or 4 KiB)
+                data = ser.read(4096 if self._paced else max(1, min(ser.in_waiting, 4096)))
             if self._paced:
                 self._board_clock += self._paced_step()
         except Exception as e:
@@ -595,9 +718,20 @@ class Rig:
         """
         if self._paced and self._head == self._tail:
             self._pump()
+        elif self._pull:
+            self._pull_now()
         with self._cond:
             if timeout > 0 and self._head == self._tail and self._gone is None:
-                if self._paced:
+                if self._pull:  # the reader reads for a caller who waits
+                    self._waiters += 1
+                    self._wake.set()
+                    try:
+                        self._cond.wait_for(
+                            lambda: self._head > self._tail or self._gone is not None, timeout
+                        )
+                    finally:
+                        self._waiters -= 1
+                elif self._paced:
                     self._cond.release()
                     try:
                         end = time.monotonic() + timeout
@@ -708,6 +842,7 @@ class Rig:
         with self._rec_lock:
             rec.write(self._decoder.pending)  # the frame now arriving starts on disk too
             self._recorder = rec
+        self._replan()  # its flushes are due even while nobody reads
         return rec
 
     def stop_recording(self) -> None:

@@ -177,6 +177,11 @@ class Serial(VirtualLine):
         self.firmware = FirmwareModel(coupling, board_id=board_id, baudrate=self._baudrate,
                                       chain=o["chain"], fw_version=version)  # fmt: skip
         self.paced_by_reader = o["speed"] is None
+        self.pull_by_caller = not self.paced_by_reader and o["speed"] <= 1
+        """Whoever calls the driver's ``read()`` may read this port in its own thread
+        (:data:`~origami_lab.rig.driver.PULLED_LOOK_S`): ``in_waiting`` runs the
+        simulation to now, a read of what waits never blocks, and board time runs no
+        faster than the wall clock the driver's reader plans its looks in."""
         self._lock = threading.Lock()
         self.bench = Bench(coupling, self._lock)
         """A student's hand on the rig's switches (:class:`~origami_lab.rig.faults.Bench`)."""
