@@ -8,6 +8,9 @@ clock (``pthread_getcpuclockid``) is read before and after, and the lab's step
 (:meth:`LiveLab.step`: read → reconstruct → control) is timed inside the updater, so the
 panel's own share shows apart from it: **panel = updater − lab step + server thread**
 (the viewer's frame, the plot's row, the readouts, and the tornado loop that sends them).
+The rig's reader thread's looks per second (:attr:`Rig.reader_looks`) show how often it
+woke: behind ``mock://`` in real time the lab's step reads the port itself, and the reader
+only wakes for a duty the step would leave undone (``driver.PULLED_LOOK_S``).
 
 By default a reader stands in for the browser (or the proxy in front of it): websocket
 clients on the 3D view's and the live plot's sockets, in a process of their own, so the
@@ -108,10 +111,12 @@ def measure(viewer, seconds: float, client: bool) -> None:
         }
         c0 = {k: _cpu(t) for k, t in named.items()}
         p0, n0, lab0 = time.process_time(), panel.n_steps, lab_cpu[0]
+        w0, looks0 = time.monotonic(), panel.rig.reader_looks
         m0 = readers.counts() if readers else []
         time.sleep(seconds)
         c1 = {k: _cpu(t) for k, t in named.items()}
         p1, n1, lab1 = time.process_time(), panel.n_steps, lab_cpu[0]
+        looks_per_s = (panel.rig.reader_looks - looks0) / (time.monotonic() - w0)
         m1 = readers.counts() if readers else []
         panel.stop_streaming()
     finally:
@@ -130,6 +135,7 @@ def measure(viewer, seconds: float, client: bool) -> None:
         f"rig reader {ms['rig reader']:5.2f}"
     )
     print(f"  the panel's own share (updater − lab step + server thread): {own:5.2f} ms")
+    print(f"  rig reader: {looks_per_s:4.1f} looks per second ({n / seconds:4.1f} updates)")
     for url, a, b in zip(readers.urls if readers else [], m0, m1, strict=True):
         what = "plot" if "/plot/" in url else "3D view"
         msgs, size = b[0] - a[0], b[1] - a[1]

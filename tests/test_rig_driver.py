@@ -670,6 +670,19 @@ def test_any_interleaving_of_reads_and_looks_hands_every_sample_out_once_in_orde
     assert np.all(np.diff(s["t"]) > 0)
 
 
+def test_a_callers_read_that_brings_more_than_the_buffer_counts_the_overruns():
+    with rig.open_rig(REAL.format(seed=1), buffer_size=10) as r:
+        r.start_stream(200)
+        for _ in range(4):
+            r.read()
+            time.sleep(0.02)
+        calls = _reader_port_calls(r)
+        time.sleep(0.3)  # under PULLED_LOOK_S: the reader leaves the reading to the caller
+        s = r.read()
+        assert calls == []
+        assert len(s) == 10 and _consecutive(s) and r.stats["overruns"] > 20
+
+
 def test_a_lost_port_raises_after_the_buffered_samples_while_a_caller_reads():
     with rig.open_rig("mock://?seed=1&speed=1&disconnect_after=0.6") as r:
         r.start_stream(100)

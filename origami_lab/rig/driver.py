@@ -489,6 +489,8 @@ class Rig:
             if self._pull and self._backed_off():
                 seen = stats["bytes"]
                 continue
+            if self._gone is not None:  # a caller's read found the port gone
+                break
             with self._pump_lock:
                 if not self._read_once():
                     break
@@ -704,7 +706,10 @@ class Rig:
 
         Behind a paced port (``mock://?speed=max``) each call with nothing buffered runs
         the simulation one read further (a read timeout of board time, 50 ms), so a
-        ``while`` loop of ``read()`` moves the rig along.
+        ``while`` loop of ``read()`` moves the rig along. Behind a port its caller may
+        read (``mock://`` in real time, :data:`PULLED_LOOK_S`) each call first reads what
+        the port has, in the caller's thread, so that a loop that reads regularly wakes
+        no other thread.
 
         Parameters
         ----------
