@@ -162,6 +162,37 @@ def test_stop_motors_forgets_the_target_and_the_stream_goes_on(make_lab):
     assert np.all(ticks[-1].block["motors"] == 0)
 
 
+def test_a_lab_stepping_in_real_time_reads_the_port_itself_and_its_command_lapses_after(
+    make_lab,
+):
+    """Issue 12: at speed=1 the step's read reads the port in the stepping thread, so a
+    panel's 20 steps a second wake no reader thread (it read the port ~22 times a second
+    besides); once the steps stop, the reader stops the last command within its hold."""
+    import threading
+
+    lab = make_lab(url="mock://?seed=2&speed=1")
+    rig = lab.rig
+    lab.set_target([G.rest_length, 0.125, G.rest_length])
+    lab.step()
+    reader_reads = []
+    read = rig.serial.read
+    rig.serial.read = lambda size=1: (
+        reader_reads.append(threading.current_thread() is rig._thread) or read(size)
+    )
+    ticks = []
+    for _ in range(30):
+        ticks.append(lab.step())
+        time.sleep(0.05)
+    assert sum(reader_reads) <= 6, reader_reads  # about 32 before
+    assert sum(t is not None for t in ticks) >= 25 and rig.stats["lapsed_commands"] == 0
+    assert any(t.duties is not None and t.duties.any() for t in ticks if t is not None)
+    held = rig._hold is not None  # (not when the target is reached: duties all 0)
+    time.sleep(1.0)  # the cell that stepped has ended: nobody reads
+    s = rig.read()
+    assert rig.stats["lapsed_commands"] == held and not s["motors"][-5:].any()
+    assert not (s["flags"] & wire.FLAG_WATCHDOG).any()
+
+
 def test_a_rig_lost_mid_stream_is_a_message(make_lab):
     lab = make_lab(url="mock://?seed=1&speed=max&disconnect_after=1")
     lab.set_target([0.14, 0.14, 0.14])
