@@ -745,3 +745,28 @@ def test_only_a_real_time_or_slower_mock_is_read_by_its_caller():
                         ("mock://?speed=4", False), ("mock://?speed=max", False)):  # fmt: skip
         with rig.open_rig(url) as r:
             assert r._pull is pulled, url
+
+
+def test_closing_while_another_thread_reads_leaves_it_an_empty_read_not_an_error():
+    """A caller's read in flight when close() runs finishes before the port closes;
+    later reads find the rig closed and return nothing, as before there were pulls."""
+    r = rig.open_rig(REAL.format(seed=1))
+    r.start_stream(200)
+    errors, stop = [], threading.Event()
+
+    def caller():
+        while not stop.is_set():
+            try:
+                r.read()
+            except rig.RigError as e:
+                errors.append(e)
+                return
+
+    th = threading.Thread(target=caller)
+    th.start()
+    time.sleep(0.2)
+    r.close()
+    time.sleep(0.05)
+    stop.set()
+    th.join()
+    assert errors == [] and len(r.read()) == 0

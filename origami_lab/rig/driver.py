@@ -880,7 +880,8 @@ class Rig:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self.stop_recording()
-        self.serial.close()
+        with self._pump_lock:  # no read of another thread's (a pull, a pump) still under way
+            self.serial.close()
 
     def __enter__(self) -> Rig:
         return self
