@@ -880,8 +880,14 @@ class Rig:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         self.stop_recording()
-        with self._pump_lock:  # no read of another thread's (a pull, a pump) still under way
+        # no read of another thread's (a pull, a pump) still under way; but a read that
+        # hangs (a reader the join above gave up on) must not hang the close too
+        locked = self._pump_lock.acquire(timeout=2.0)
+        try:
             self.serial.close()
+        finally:
+            if locked:
+                self._pump_lock.release()
 
     def __enter__(self) -> Rig:
         return self
