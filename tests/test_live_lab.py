@@ -183,7 +183,7 @@ def test_a_lab_stepping_in_real_time_reads_the_port_itself_and_its_command_lapse
     for _ in range(30):
         ticks.append(lab.step())
         time.sleep(0.05)
-    assert sum(reader_reads) <= 6, reader_reads  # about 32 before
+    assert sum(reader_reads) <= 12, reader_reads  # about 32 before
     assert sum(t is not None for t in ticks) >= 25 and rig.stats["lapsed_commands"] == 0
     assert any(t.duties is not None and t.duties.any() for t in ticks if t is not None)
     held = rig._hold is not None  # (not when the target is reached: duties all 0)

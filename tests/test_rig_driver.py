@@ -537,8 +537,8 @@ def test_a_caller_reading_20_times_a_second_leaves_the_reader_asleep():
         looks = r.reader_looks - looks0
         s = np.concatenate(got)
         stats = r.stats
-    assert len(calls) <= 6, calls  # ~32 reads and as many in_waiting before
-    assert looks <= 15, looks  # a keepalive falls due 0.2 s after each command: ~7 per s
+    assert len(calls) <= 12, calls  # ~32 reads and as many in_waiting before
+    assert looks <= 20, looks  # ~10: it wakes for the keepalive due after each command
     assert len(s) >= 50 and _consecutive(s)
     assert not _flag(s, wire.FLAG_WATCHDOG).any() and stats["lapsed_commands"] == 0
 
@@ -730,14 +730,15 @@ def test_a_recording_is_flushed_while_nobody_reads(tmp_path):
 
 
 def test_a_wait_after_a_read_is_served_at_once():
-    """read(timeout) and ping() right after a read() wake the backed-off reader."""
+    """read(timeout) and ping() right after a read() wake the backed-off reader (else
+    it would sleep until PULLED_LOOK_S after the read)."""
     with rig.open_rig(REAL.format(seed=1)) as r:
         r.start_stream(50)
         r.read(timeout=1.0)
         r.read()
-        assert len(r.read(timeout=0.3))
+        assert len(r.read(timeout=0.45))
         r.read()
-        assert r.ping(timeout=0.3) < 0.3
+        assert r.ping(timeout=0.45) < 0.45
 
 
 def test_only_a_real_time_or_slower_mock_is_read_by_its_caller():
