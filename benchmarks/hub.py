@@ -8,16 +8,17 @@ npm, ``SimpleLocalProcessSpawner``: every user's server runs as this unix user, 
 2. starts a kernel through the hub's proxy (the Jupyter REST API and its websocket) and
    runs notebook 06 as **Run All** does, up to ``panel.start_updates()``: the panel then
    streams ``mock://?seed=1&speed=1`` from its background updater;
-3. loads the panel's 3D viewer page through jupyter-server-proxy
-   (``/user/<name>/proxy/<port>/``) and keeps its websocket open, as the IFrame does.
+3. loads every page the panel's frames show, through jupyter-server-proxy
+   (``/user/<name>/proxy/<port>/…``: the pages are read off the panel's widgets in the
+   kernel, as the browser gets them), and opens each page's websocket, as its IFrame does.
 
-Both websockets stay connected and are read for the whole run, as a browser tab reads
-them, so the server pays for forwarding the widgets' and the viewer's messages.
+Every websocket stays connected and is read for the whole run, as a browser tab reads
+them, so the server pays for forwarding the widgets' and the pages' messages.
 
 Reported per student: CPU of the kernel plus its single-user server [% of one core],
 their resident memory [MB], the panel's updates per second (its ``n_steps`` counter, read
-in the kernel) and the viewer frames per second the browser side received. The hub and
-the proxy are reported separately.
+in the kernel), and per page socket the messages, bytes, plot rows and scene frames per
+second the browser side received. The hub and the proxy are reported separately.
 
 Run: python benchmarks/hub.py [--users 1 5 10] [--seconds 60] [--every S]
 
@@ -32,6 +33,7 @@ import os
 import re
 import shutil
 import socket
+import struct
 import subprocess
 import sys
 import tempfile
@@ -42,6 +44,7 @@ import uuid
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from urllib.parse import urljoin
 
 import psutil
 import requests
@@ -64,13 +67,24 @@ def _keep(args, _old=_th.excepthook):
 _th.excepthook = _keep
 """
 
-# The panel's state, read in the kernel; one JSON line.
+# The panel's state, read in the kernel; one JSON line. "frames": what the panel's frames
+# load, read off its widgets as the browser gets them (frame_html's parameters: the port,
+# the page's path, the URL the kernel knows).
 PROBE = """
-import json as _json, os as _os, time as _time
+import html as _html, json as _json, os as _os, re as _re, time as _time
+def _frames(widget):
+    found, value = [], getattr(widget, "value", None)
+    if isinstance(value, str) and "<iframe" in value:
+        for doc in _re.findall(r'srcdoc="([^"]*)"', value):
+            params = _re.search(r"const P = (.*?);\\n", _html.unescape(doc))
+            if params:
+                found.append(_json.loads(params.group(1)))
+    for child in getattr(widget, "children", ()):
+        found += _frames(child)
+    return found
 print(_json.dumps({"n_steps": panel.n_steps, "t": _time.monotonic(), "pid": _os.getpid(),
                    "ppid": _os.getppid(), "updating": panel.updating, "message": panel.message,
-                   "viewer_url": panel.viewer.display_url if panel.viewer else None,
-                   "thread_errors": _thread_errors}))
+                   "frames": _frames(panel.widget), "thread_errors": _thread_errors}))
 """
 
 
@@ -209,25 +223,64 @@ class KernelSocket:
         self._reader.join(timeout=5)
 
 
-class ViewerSocket:
-    """The viewer page's websocket through the hub's proxy, read as the IFrame does."""
+def message_kind(data: bytes | str) -> str:
+    """What a page's websocket message is: "text" (a layout), "rows" (the plot's),
+    "bundle" (a panel's tick: parts in one message), "frame" (the scene's moving parts:
+    any other message of ours, b"OL…"), or "command" (meshcat's msgpack)."""
+    if isinstance(data, str):
+        return "text"
+    magic = bytes(data[:4])
+    if magic == b"OLP1":
+        return "rows"
+    if magic == b"OLB1":
+        return "bundle"
+    return "frame" if magic[:2] == b"OL" else "command"
 
-    def __init__(self, ws_url: str, cookies: str) -> None:
+
+def bundle_parts(data: bytes) -> list[bytes]:
+    """The messages inside a bundle: b"OLB1", uint32 count, then (uint32 length, bytes)."""
+    (n,) = struct.unpack_from("<I", data, 4)
+    parts, at = [], 8
+    for _ in range(n):
+        (size,) = struct.unpack_from("<I", data, at)
+        parts.append(data[at + 4 : at + 4 + size])
+        at += 4 + size
+    return parts
+
+
+class PageSocket:
+    """A page's websocket through the hub's proxy, read as its IFrame does, with counts:
+    messages and bytes, and what they carried (plot rows, scene frames, …)."""
+
+    def __init__(self, page: str, ws_url: str, cookies: str) -> None:
+        self.page = page
         self.ws = websocket.create_connection(ws_url, cookie=cookies, timeout=30)
         self.n_messages = 0
+        self.n_bytes = 0
+        self.carried = {"text": 0, "rows": 0, "frame": 0, "command": 0, "bundle": 0}
         self._closed = False
-        self._reader = threading.Thread(target=self._read, name="viewer socket", daemon=True)
+        self._reader = threading.Thread(target=self._read, name="page socket", daemon=True)
         self._reader.start()
 
     def _read(self) -> None:
         while not self._closed:
             try:
-                self.ws.recv()
+                data = self.ws.recv()
             except websocket.WebSocketTimeoutException:
                 continue
             except (websocket.WebSocketException, OSError):
                 break
             self.n_messages += 1
+            self.n_bytes += len(data)
+            kind = message_kind(data)
+            self.carried[kind] += 1
+            if kind == "bundle":
+                for part in bundle_parts(data):
+                    self.carried[message_kind(part)] += 1
+
+    def counts(self) -> dict[str, int]:
+        """Messages, bytes and each kind carried, so far."""
+        return {"messages": self.n_messages, "bytes": self.n_bytes, **self.carried}
 
     def close(self) -> None:
         self._closed = True
@@ -240,7 +293,7 @@ class ViewerSocket:
 
 @dataclass
 class Student:
-    """One user of the hub: a browser session, a kernel, the viewer's page and socket."""
+    """One user of the hub: a browser session, a kernel, the panel's pages and sockets."""
 
     hub: Hub
     name: str
@@ -248,8 +301,7 @@ class Student:
     token: str = ""
     kernel_id: str = ""
     kernel: KernelSocket | None = None
-    viewer: ViewerSocket | None = None
-    viewer_page: str = ""
+    sockets: list[PageSocket] = field(default_factory=list)
     probe: dict = field(default_factory=dict)
 
     @property
@@ -313,22 +365,27 @@ class Student:
         self.probe = json.loads(self.kernel.execute(PROBE).strip().splitlines()[-1])
         return self.probe
 
-    def open_viewer(self) -> None:
-        """The viewer's page through jupyter-server-proxy (with the browser's cookies), then
-        its websocket with the key the page holds."""
+    def open_pages(self) -> None:
+        """Every page the panel's frames show, through jupyter-server-proxy (with the
+        browser's cookies), then each page's websocket with the key the page holds, at
+        ``ws`` next to the page (as its script's ``origamiSocketUrl`` dials it)."""
         h = self.hub
-        url = self.probe["viewer_url"]
-        if not url or not url.startswith(f"{self.prefix}proxy/"):
-            raise RuntimeError(f"{self.name}'s viewer is not behind the hub's proxy: {url!r}")
-        r = self.http.get(f"{h.url}{url.lstrip('/')}", headers=NAVIGATE, timeout=30)
-        if r.status_code != 200 or "ORIGAMI_KEY" not in r.text:
-            raise RuntimeError(f"{self.name}'s viewer page {url} answered {r.status_code}")
-        self.viewer_page = url
-        key = re.search(r'const ORIGAMI_KEY = "([^"]+)"', r.text).group(1)
-        base = url.split("?")[0]
+        frames = self.probe["frames"]
+        if not frames:
+            raise RuntimeError(f"{self.name}'s panel shows no frame")
         cookies = "; ".join(f"{c.name}={c.value}" for c in self.http.cookies)
-        ws_url = f"ws://127.0.0.1:{h.port}{base}ws?origami_key={key}"
-        self.viewer = ViewerSocket(ws_url, cookies)
+        for frame in frames:
+            known = frame["known"]
+            if not known or not known.startswith(f"{self.prefix}proxy/"):
+                what = frame["what"]
+                raise RuntimeError(f"{self.name}'s {what} is not behind the hub: {known!r}")
+            url = known + frame["path"]
+            r = self.http.get(f"{h.url}{url.lstrip('/')}", headers=NAVIGATE, timeout=30)
+            if r.status_code != 200 or "ORIGAMI_KEY" not in r.text:
+                raise RuntimeError(f"{self.name}'s page {url} answered {r.status_code}")
+            key = re.search(r'const ORIGAMI_KEY = "([^"]+)"', r.text).group(1)
+            ws_url = urljoin(f"ws://127.0.0.1:{h.port}{url.split('?')[0]}", "ws")
+            self.sockets.append(PageSocket(url, f"{ws_url}?origami_key={key}", cookies))
 
     def processes(self) -> list[psutil.Process]:
         """The single-user server and everything under it (its kernel)."""
@@ -336,7 +393,7 @@ class Student:
         return [server, *server.children(recursive=True)]
 
     def close(self) -> None:
-        for s in (self.viewer, self.kernel):
+        for s in (*self.sockets, self.kernel):
             if s is not None:
                 s.close()
 
@@ -464,17 +521,27 @@ def rss_mb(procs: list[psutil.Process]) -> float:
 
 
 @dataclass(frozen=True)
+class SocketFigures:
+    """One page's websocket, as the browser side received it over the measured window."""
+
+    page: str  # the page's address, /user/<name>/proxy/<port>/…
+    messages_per_s: float  # websocket messages [1/s]
+    kb_per_s: float  # their bytes [kB/s]
+    rows_per_s: float  # messages of plot rows (alone or in a bundle) [1/s]
+    frames_per_s: float  # scene frames (alone or in a bundle) [1/s]
+
+
+@dataclass(frozen=True)
 class UserFigures:
     """One student's figures over the measured window."""
 
     name: str
-    viewer_page: str  # the viewer's address the page loaded, /user/<name>/proxy/<port>/
     cpu_pct: float  # kernel + single-user server [% of one core]
     kernel_cpu_pct: float  # the kernel's share of it
     kernel_mb: float  # the kernel's resident memory [MB]
     server_mb: float  # the single-user server's [MB]
     updates_per_s: float  # panel.n_steps per second, read in the kernel
-    viewer_frames_per_s: float  # viewer messages per second the browser side received
+    sockets: tuple[SocketFigures, ...]  # every websocket of the panel's pages
     kernel_kb_per_s: float  # websocket traffic kernel → browser [kB/s]
     updating: bool  # the panel's updater still running at the end
     message: str  # the panel's status line at the end
@@ -495,7 +562,7 @@ class ClassFigures:
 def run_class(
     n_users: int, seconds: float, workdir: Path, settle: float = 5.0, every: float | None = None
 ) -> ClassFigures:
-    """N students log in, run notebook 06's panel and watch its viewer; measure ``seconds``.
+    """N students log in, run notebook 06's panel and watch its pages; measure ``seconds``.
 
     With ``every`` [s], also print each student's kernel and server memory that often
     during the window (the hour's memory curve of issue 12).
@@ -509,7 +576,7 @@ def run_class(
             def start(s: Student) -> None:
                 s.log_in()
                 s.run_notebook(cells)
-                s.open_viewer()
+                s.open_pages()
 
             with ThreadPoolExecutor(max_workers=n_users) as pool:
                 futures = [pool.submit(start, s) for s in students]
@@ -522,7 +589,7 @@ def run_class(
             procs = {s.name: s.processes() for s in students}
             hub_procs = hub.processes()
             before = {s.name: s.read_probe() for s in students}
-            counts0 = {s.name: (s.viewer.n_messages, s.kernel.n_bytes) for s in students}
+            counts0 = {s.name: _counts(s) for s in students}
             cpu0 = {k: cpu_seconds(v) for k, v in procs.items()}
             kcpu0 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
             hub0, m0, w0 = cpu_seconds(hub_procs), psutil.cpu_times(), time.monotonic()
@@ -530,7 +597,7 @@ def run_class(
             w1, m1, hub1 = time.monotonic(), psutil.cpu_times(), cpu_seconds(hub_procs)
             cpu1 = {k: cpu_seconds(v) for k, v in procs.items()}
             kcpu1 = {k: cpu_seconds(v[1:]) for k, v in procs.items()}
-            counts1 = {s.name: (s.viewer.n_messages, s.kernel.n_bytes) for s in students}
+            counts1 = {s.name: _counts(s) for s in students}
             after = {s.name: s.read_probe() for s in students}
             wall = w1 - w0
 
@@ -538,17 +605,26 @@ def run_class(
             for s in students:
                 server, *kernel = procs[s.name]
                 b, a = before[s.name], after[s.name]
+                c0, c1 = counts0[s.name], counts1[s.name]
                 users.append(
                     UserFigures(
                         name=s.name,
-                        viewer_page=s.viewer_page,
                         cpu_pct=100 * (cpu1[s.name] - cpu0[s.name]) / wall,
                         kernel_cpu_pct=100 * (kcpu1[s.name] - kcpu0[s.name]) / wall,
                         kernel_mb=rss_mb(kernel),
                         server_mb=rss_mb([server]),
                         updates_per_s=(a["n_steps"] - b["n_steps"]) / (a["t"] - b["t"]),
-                        viewer_frames_per_s=(counts1[s.name][0] - counts0[s.name][0]) / wall,
-                        kernel_kb_per_s=(counts1[s.name][1] - counts0[s.name][1]) / wall / 1e3,
+                        sockets=tuple(
+                            SocketFigures(
+                                page=sock.page,
+                                messages_per_s=(n1["messages"] - n0["messages"]) / wall,
+                                kb_per_s=(n1["bytes"] - n0["bytes"]) / wall / 1e3,
+                                rows_per_s=(n1["rows"] - n0["rows"]) / wall,
+                                frames_per_s=(n1["frame"] - n0["frame"]) / wall,
+                            )
+                            for sock, n0, n1 in zip(s.sockets, c0[1], c1[1], strict=True)
+                        ),
+                        kernel_kb_per_s=(c1[0] - c0[0]) / wall / 1e3,
                         updating=bool(a["updating"]),
                         message=a["message"],
                         thread_errors=tuple(a["thread_errors"]),
@@ -568,6 +644,11 @@ def run_class(
         finally:
             for s in students:
                 s.close()
+
+
+def _counts(s: Student) -> tuple[int, list[dict[str, int]]]:
+    """The kernel socket's bytes so far, and each page socket's counts."""
+    return s.kernel.n_bytes, [sock.counts() for sock in s.sockets]
 
 
 def _watch_memory(procs: dict[str, list[psutil.Process]], until: float, every: float | None):
@@ -601,12 +682,22 @@ def report(fig: ClassFigures) -> str:
         f"memory {mean('kernel_mb') + mean('server_mb'):4.0f} MB "
         f"(kernel {mean('kernel_mb'):.0f} + server {mean('server_mb'):.0f})",
         f"               panel {mean('updates_per_s'):5.1f} updates/s ({spread('updates_per_s')}), "
-        f"viewer {mean('viewer_frames_per_s'):5.1f} frames/s, "
         f"kernel → browser {mean('kernel_kb_per_s'):5.1f} kB/s",
         f"  hub + proxy  {fig.hub_cpu_pct:5.1f} % of one core; the machine "
         f"{fig.machine_cpu_pct:5.1f} % of one core ({os.cpu_count()} cores), of which "
         f"{fig.machine_cpu_pct - fig.hub_cpu_pct - n * mean('cpu_pct'):.0f} % not this class's",
     ]
+    for k in range(min(len(u.sockets) for u in fig.users)):  # the same pages for everybody
+
+        def per_socket(attr, k=k):
+            return sum(getattr(u.sockets[k], attr) for u in fig.users) / n
+
+        page = fig.users[0].sockets[k].page.split("/proxy/", 1)[-1].split("/", 1)[-1]
+        lines.append(
+            f"  socket of /{page.split('?')[0]:8s} {per_socket('messages_per_s'):5.1f} messages/s, "
+            f"{per_socket('kb_per_s'):6.1f} kB/s: {per_socket('rows_per_s'):5.1f} plot rows/s, "
+            f"{per_socket('frames_per_s'):5.1f} frames/s"
+        )
     for u in fig.users:
         if not u.updating or u.thread_errors:
             lines.append(f"  {u.name}: updater stopped: {u.message} {' '.join(u.thread_errors)}")
@@ -632,4 +723,13 @@ if __name__ == "__main__":
     main()
 
 
-__all__ = ["ClassFigures", "Hub", "Student", "UserFigures", "notebook_cells", "run_class"]
+__all__ = [
+    "ClassFigures",
+    "Hub",
+    "PageSocket",
+    "SocketFigures",
+    "Student",
+    "UserFigures",
+    "notebook_cells",
+    "run_class",
+]

@@ -3,8 +3,9 @@
 The rig is ``benchmarks/hub.py`` (which measures the same for N = 1, 5 and 10): a
 JupyterHub on 127.0.0.1 with configurable-http-proxy, a local spawner and the dummy
 authenticator. Each student logs in through the login form, runs notebook 06 up to
-``panel.start_updates()`` in a kernel reached through the hub, loads the panel's viewer
-page through jupyter-server-proxy (``/user/<name>/proxy/<port>/``) and reads its websocket.
+``panel.start_updates()`` in a kernel reached through the hub, loads every page the
+panel's frames show through jupyter-server-proxy (``/user/<name>/proxy/<port>/…``) and
+reads each page's websocket.
 """
 
 from __future__ import annotations
@@ -59,7 +60,14 @@ def test_three_students_stream_and_see_their_viewers_through_the_hub(tmp_path):
         assert not u.thread_errors, (u.name, u.thread_errors)
         assert "stopped" not in u.message, (u.name, u.message)
         assert u.updates_per_s * fig.seconds >= 5, (u.name, u.updates_per_s)
-        # the viewer's page loaded through the hub's proxy and its websocket kept sending
-        assert u.viewer_page.startswith(f"/user/{u.name}/proxy/"), u.viewer_page
-        assert u.viewer_frames_per_s * fig.seconds >= 5, (u.name, u.viewer_frames_per_s)
+        # the panel with its 3D view shows one page, through the hub's proxy, whose one
+        # websocket kept sending both the plot's rows and the scene's frames
+        assert [s.page.split("?")[0] for s in u.sockets] == [
+            f"/user/{u.name}/proxy/{u.sockets[0].page.split('/')[4]}/panel/"
+        ], u.sockets
+        (sock,) = u.sockets
+        assert sock.rows_per_s * fig.seconds >= 5, (u.name, sock)
+        assert sock.frames_per_s * fig.seconds >= 5, (u.name, sock)
+        # a tick's row and frame travel in one message (a few ticks may be split)
+        assert sock.messages_per_s < 0.8 * (sock.rows_per_s + sock.frames_per_s), sock
         assert u.kernel_mb > 50 and u.server_mb > 20  # the processes measured are the real ones
