@@ -94,20 +94,23 @@ function origamiSocketUrl() {
 _LIVE_BOOT = (
     SOCKET_URL_JS
     + """
+// One message of the scene's. A page that shares the socket with more (the panel's page)
+// sets window.origamiRoute, which takes its own messages and hands this the others.
+function origamiReceive(data) {
+  if (typeof data === "string") {
+    const msg = JSON.parse(data);
+    if (msg.type === "origami_layout") origami.setLayout(msg.paths);
+    return;
+  }
+  const bytes = new Uint8Array(data);
+  if (origami.isFrame(bytes)) origami.applyFrame(new Float32Array(data, 8));
+  else origami.applyCommand(bytes);
+}
 function origamiConnect() {
   const ws = new WebSocket(origamiSocketUrl());
   ws.binaryType = "arraybuffer";
   ws.onopen = () => { origami.connected = true; origami.status("live"); };
-  ws.onmessage = (event) => {
-    if (typeof event.data === "string") {
-      const msg = JSON.parse(event.data);
-      if (msg.type === "origami_layout") origami.setLayout(msg.paths);
-      return;
-    }
-    const bytes = new Uint8Array(event.data);
-    if (origami.isFrame(bytes)) origami.applyFrame(new Float32Array(event.data, 8));
-    else origami.applyCommand(bytes);
-  };
+  ws.onmessage = (event) => (window.origamiRoute || origamiReceive)(event.data);
   ws.onclose = () => {
     origami.connected = false;
     origami.status("disconnected: retrying");
