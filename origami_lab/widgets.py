@@ -26,7 +26,9 @@ rig's clock.
 What a tick costs the kernel is kept small, since a hub runs one panel per student: the
 3D view and the live plot are drawn by the browser (the kernel sends a frame of
 transforms and a row of numbers to the viewer's server, see
-:mod:`origami_lab.viewer.plot`), and the readouts are refreshed a few times a second.
+:mod:`origami_lab.viewer.plot`), and the readouts are refreshed a few times a second. Both
+are one page in one frame (the plot above the 3D view), fed by one websocket that carries
+a tick's frame and row in one message.
 
 Threads: the updater thread reads the rig, controls and feeds the viewer, so a cell that
 blocks the kernel does not stop the rig or the 3D view. Widgets are only ever changed on
@@ -82,6 +84,8 @@ def chooser_url(entry: str) -> str:
     return entry.strip().split(" (", 1)[0].strip()
 
 
+VIEW_HEIGHT = 420
+"""Height of the 3D view under the live plot in the panel's frame [px] (as ``show()``'s)."""
 ECHO_MEMORY = 4
 """Values the panel set on a slider that a browser may still echo back (see ``_echo``)."""
 ECHO_WINDOW_S = 120.0
@@ -149,6 +153,9 @@ class LabPanel:
         The last block reconstructed (``estimate.lengths[-1]`` is the newest estimate).
     message : str
         The text of the status line (errors, what the panel did).
+    frame : ipywidgets.HTML
+        The one frame of the live plot and, below it, the 3D view (the server's panel page,
+        ``/panel/``), or of the plot alone (``/plot/``) without a 3D view.
     """
 
     def __init__(
@@ -329,15 +336,18 @@ class LabPanel:
         self.status = w.HTML()
         self.readouts = w.HTML()
         from origami_lab.viewer.live import frame_html
+        from origami_lab.viewer.plot import PANEL_PLOT_HEIGHT
 
-        server = self._plot_server
-        base_url = None if self.viewer is None else self.viewer.base_url
-        self.plot = w.HTML(
-            frame_html(server.port, "plot/", height=270, base_url=base_url, what="the live plot"),
+        # one frame: the plot alone, or the panel's page (the plot above the 3D view)
+        if self.viewer is None:
+            path, height, what, base_url = "plot/", PANEL_PLOT_HEIGHT, "the live plot", None
+        else:
+            path, what, base_url = "panel/", "the live plot and 3D view", self.viewer.base_url
+            height = PANEL_PLOT_HEIGHT + VIEW_HEIGHT
+        self.frame = w.HTML(
+            frame_html(self._plot_server.port, path, height=height, base_url=base_url, what=what),
             layout=w.Layout(width="100%"),
         )
-        view = "" if self.viewer is None else self.viewer.frame_html(height=420)
-        self.view = w.HTML(view, layout=w.Layout(width="100%"))
 
         self.ports_button.on_click(lambda _: self.refresh_ports())
         self.connect_button.on_click(lambda _: self.connect())
@@ -388,8 +398,7 @@ class LabPanel:
                 self.usb_box,
                 self.status,
                 w.HBox([tabs, self.readouts]),
-                self.plot,
-                self.view,
+                self.frame,
             ]
         )
         self._update_buttons()

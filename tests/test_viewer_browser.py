@@ -416,3 +416,109 @@ def test_exported_html_plays_from_file(page, tmp_path):
     tip = node_matrix(page, "/origami/tip")[:3, 3]
     cfg = kinematics.Config(*(x[index] for x in cfgs))
     np.testing.assert_allclose(tip, kinematics.tip_position(cfg, G.n_links), atol=1e-6)
+
+
+# ------------------------------------------------- the panel's page: plot and 3D view
+
+
+def streaming_panel(seed: int = 3, steps: int = 40) -> LabPanel:
+    """A panel with its own 3D view, ticked by hand on a fast mock, bent toward φ = 90°."""
+    panel = LabPanel(url=f"mock://?seed={seed}&speed=max")
+    assert panel.connect(), panel.message
+    panel.start_streaming(background=False)
+    panel.set_config(np.radians(20), np.radians(90), -15e-3)
+    for _ in range(steps):
+        panel.step()
+    return panel
+
+
+def check_panel_page(page, panel: LabPanel, drawn: bool = True) -> None:
+    """The page holds the plot's rows and drew its lines through every row (unless not
+    ``drawn``: a frame out of view gets no animation frames), and the scene's nodes."""
+    # polled on a timer: a frame out of view gets no animation frames to poll on
+    page.wait_for_function(
+        "window.plot && window.origami && plot.rows.length >= 40 && origami.frames > 0",
+        polling=100,
+        timeout=20_000,
+    )
+    assert "tendon 1" in page.inner_text("#legend") and "truth" in page.inner_text("#legend")
+    assert page.evaluate("plot.rows.length") == len(panel.history()["t"])
+    viewer = panel.viewer
+    assert scene_summary(page)["units"] == G.n_links
+    for path in ("/origami/tip", "/origami/units/3"):
+        np.testing.assert_allclose(node_matrix(page, path), viewer.transform(path), atol=1e-6)
+    if not drawn:
+        return
+    page.wait_for_function("plot.draws > 0", timeout=20_000)
+    points = page.evaluate(
+        """() => Array.from(document.querySelectorAll("#lengths path"))
+                 .map(p => (p.getAttribute("d").match(/[ML]/g) || []).length)"""
+    )
+    assert points == [page.evaluate("plot.rows.length")] * 9, points
+
+
+def test_the_panel_page_draws_plot_and_scene_from_one_websocket(page, tmp_path):
+    panel = streaming_panel()
+    sockets = []
+    page.on("websocket", lambda ws: sockets.append(ws.url))
+    try:
+        page.set_viewport_size({"width": 900, "height": 690})
+        page.goto(panel._plot_server.panel_url)
+        check_panel_page(page, panel)
+        rows, frames = page.evaluate("[plot.messages, origami.frames]")
+        for _ in range(10):
+            panel.step()  # each tick: its row and its frame, in one message
+        page.wait_for_function(
+            f"plot.messages > {rows} && origami.frames > {frames} && origami.bundles > 0",
+            timeout=20_000,
+        )
+        viewer = panel.viewer
+        page.wait_for_function(f"origami.frames >= {frames + 1}")
+        np.testing.assert_allclose(
+            node_matrix(page, "/origami/tip"), viewer.transform("/origami/tip"), atol=1e-6
+        )
+        assert page.inner_text("#status") == "live" and page.inner_text("#origami-status") == "live"
+        # the plot fills its 270 px above the view, the view the 420 px under it
+        boxes = page.evaluate(
+            """() => ["plot-pane", "meshcat-pane"].map(id => {
+                const r = document.getElementById(id).getBoundingClientRect();
+                return [r.top, r.height]; })"""
+        )
+        assert boxes == [[0, 270], [270, 420]], boxes
+        wait_painted(page)
+        page.screenshot(path=str(tmp_path / "panel.png"))
+        assert_not_blank(pixels(page)[270:])  # the 3D view is drawn under the plot
+        assert len(sockets) == 1 and sockets[0].split("?")[0].endswith("/panel/ws"), sockets
+    finally:
+        panel.close()
+
+
+def test_a_reconnecting_panel_page_gets_both_layouts_replayed(browser):
+    panel = streaming_panel(seed=4)
+    try:
+        first = browser.new_page()
+        first.goto(panel._plot_server.panel_url)
+        check_panel_page(first, panel)
+        first.close()
+        for _ in range(5):
+            panel.step()
+        second = browser.new_page()  # a new page, after both moved on
+        second.goto(panel._plot_server.panel_url)
+        check_panel_page(second, panel)
+        assert second.evaluate("plot.layout.columns.length") == 1 + 3 * 3 + 4
+        second.close()
+    finally:
+        panel.close()
+
+
+def test_the_panels_frame_finds_its_page_on_loopback(page, monkeypatch):
+    monkeypatch.delenv("JUPYTERHUB_SERVICE_PREFIX", raising=False)
+    panel = streaming_panel(seed=5)
+    try:
+        with ViewerServer(scene=False) as elsewhere:
+            page.goto(elsewhere.plot_url)  # any page, with no Jupyter config
+            insert_frame(page, panel.frame.value)
+            frame = wait_for_frame(page, panel._plot_server.panel_url)
+            check_panel_page(frame, panel, drawn=False)  # the frame is below the page's view
+    finally:
+        panel.close()

@@ -378,8 +378,7 @@ async def _plot_messages(url, until, timeout=10.0):
 
 
 def plot_socket(panel):
-    server = panel._plot_server
-    return server.socket_url.replace("/ws?", "/plot/ws?")
+    return panel._plot_server.plot_socket_url
 
 
 def test_the_live_plot_is_rows_of_numbers_the_browser_draws(make_panel):

@@ -1,11 +1,21 @@
 """The live plot drawn by the browser: a description once, then rows of numbers.
 
-The kernel renders no picture. :class:`~origami_lab.viewer.server.ViewerServer` serves a
-small page (``plot.html``, at ``/plot/`` next to the 3D view) whose script draws SVG
-lines from the rows it receives on its websocket; the server keeps a fixed window of rows
-and sends each page only what it lacks, so one tick of the panel costs one row of floats.
+The kernel renders no picture. :class:`~origami_lab.viewer.server.ViewerServer` serves
+the plot in two pages, whose script (``plot.js``, drawing into ``plot_pane.html``) draws
+SVG lines from the rows it receives on its websocket; the server keeps a fixed window of
+rows and sends each page only what it lacks, so one tick of the panel costs one row of
+floats:
 
-Messages on ``/plot/ws``:
+* the plot alone (``plot.html`` at ``/plot/``, websocket ``/plot/ws``), for a panel
+  without a 3D view;
+* the panel's page (``/panel/``, websocket ``/panel/ws``, :func:`render_panel_page`): the
+  plot above the 3D view (``page.html`` with the plot in its slots), both fed by one
+  websocket. It carries the 3D page's messages and the plot's, and a tick's frame and row
+  go in one message, a *bundle*: ``BUNDLE_MAGIC``, uint32 count K, then K times (uint32
+  length, that many bytes of one message). The page hands every message that is not the
+  plot's (and every part of a bundle that is not) to the 3D page's client.
+
+The plot's messages:
 
 * text: the layout, JSON (:func:`plot_layout`): the columns of a row, the window [s], the
   series of the tendon-length axes (colour, and the columns of estimate, target and
@@ -23,9 +33,12 @@ from importlib import resources
 
 import numpy as np
 
-from origami_lab.viewer.page import SOCKET_URL_JS, with_key
+from origami_lab.viewer.page import SOCKET_URL_JS, live_boot, render_page, with_key
 
 PLOT_MAGIC = b"OLP1"
+BUNDLE_MAGIC = b"OLB1"
+PANEL_PLOT_HEIGHT = 270
+"""Height of the plot above the 3D view on the panel's page [px] (the view takes the rest)."""
 DEFAULT_WINDOW_S = 20.0
 """Time the plot shows by default [s]."""
 MAX_ROWS = 4096
@@ -127,7 +140,91 @@ def unpack_rows(data: bytes) -> tuple[np.ndarray, bool]:
     return a.reshape(n, c), bool(flags & 1)
 
 
+def pack_bundle(parts) -> bytes:
+    """One message holding the binary messages ``parts`` (a panel's tick: frame and rows)."""
+    out = [BUNDLE_MAGIC, struct.pack("<I", len(parts))]
+    for part in parts:
+        out += [struct.pack("<I", len(part)), bytes(part)]
+    return b"".join(out)
+
+
+def unpack_bundle(data: bytes) -> list[bytes]:
+    """The messages inside a bundle (see :func:`pack_bundle`)."""
+    if data[:4] != BUNDLE_MAGIC:
+        raise ValueError(f"not a bundle: starts with {data[:4]!r}, not {BUNDLE_MAGIC!r}")
+    (k,) = struct.unpack_from("<I", data, 4)
+    parts, at = [], 8
+    for i in range(k):
+        (size,) = struct.unpack_from("<I", data, at)
+        if at + 4 + size > len(data):
+            raise ValueError(f"bundle part {i + 1} of {k} says {size} bytes, past the end")
+        parts.append(bytes(data[at + 4 : at + 4 + size]))
+        at += 4 + size
+    return parts
+
+
+def _asset(name: str) -> str:
+    return resources.files("origami_lab.viewer").joinpath(name).read_text("utf-8")
+
+
 def render_plot_page(key: str) -> str:
     """The plot page, holding the server's websocket ``key`` (as the 3D page does)."""
-    page = resources.files("origami_lab.viewer").joinpath("plot.html").read_text("utf-8")
+    page = _asset("plot.html").replace("__PLOT_PANE__", _asset("plot_pane.html"), 1)
+    page = page.replace("__PLOT_JS__", _asset("plot.js"), 1)
     return page.replace("__SOCKET_URL_JS__", with_key(SOCKET_URL_JS, key), 1)
+
+
+# The panel's page: its one socket's messages go to the plot or to the 3D page's client.
+_PANEL_SCRIPT = """
+function origamiPanelRoute(data) {
+  if (plot.receive(data)) return;
+  if (typeof data !== "string" && data.byteLength >= 8
+      && String.fromCharCode(...new Uint8Array(data, 0, 4)) === "OLB1") {
+    const head = new DataView(data);
+    let at = 8;
+    for (let i = 0, k = head.getUint32(4, true); i < k; i++) {
+      const size = head.getUint32(at, true);
+      origamiPanelRoute(data.slice(at + 4, at + 4 + size));
+      at += 4 + size;
+    }
+    origami.bundles = (origami.bundles || 0) + 1;
+    return;
+  }
+  origamiReceive(data);  // the scene's: commands, its layout, frames
+}
+window.origamiRoute = origamiPanelRoute;
+{
+  const sceneStatus = origami.status.bind(origami);
+  origami.status = (text) => { sceneStatus(text); plot.status(text); };
+}
+"""
+
+
+def render_panel_page(
+    key: str, *, title: str = "origami_lab panel", plot_height: int = PANEL_PLOT_HEIGHT
+) -> str:
+    """The panel's page: the live plot, ``plot_height`` [px] high, above the 3D view, on
+    one websocket (``ws`` next to the page) holding the server's ``key``.
+
+    It is the 3D page (``page.html`` and its live client) with the plot's pane and script
+    in its slots.
+    """
+    if isinstance(plot_height, bool) or int(plot_height) != plot_height or plot_height <= 0:
+        raise ValueError(f"plot_height must be a positive number of pixels, got {plot_height!r}")
+    page = render_page(live_boot(key), inline_js=False, title=title)
+    script = _asset("plot.js") + _PANEL_SCRIPT
+    if "</script" in script.lower():
+        raise ValueError("the plot's script contains '</script' and cannot be inlined")
+    style = (
+        f"<style>\n  :root {{ --plot-height: {int(plot_height)}px; }}\n"
+        "  #meshcat-pane { height: calc(100vh - var(--plot-height)); }\n  </style>"
+    )
+    for slot, value in (
+        ("<!--EXTRA_HEAD-->", style),
+        ("<!--EXTRA_PANE-->", _asset("plot_pane.html")),
+        ("<!--EXTRA_SCRIPT-->", f'<script>\n"use strict";\n{script}</script>'),
+    ):
+        if slot not in page:
+            raise RuntimeError(f"page.html has no {slot} slot for the panel's page")
+        page = page.replace(slot, value, 1)
+    return page

@@ -11,6 +11,12 @@ rows of numbers; the server keeps a fixed window of rows and sends each page the
 has not had yet (all of the window to a new page), so the kernel never renders a picture
 (see :mod:`origami_lab.viewer.plot`). ``ViewerServer(scene=False)`` serves the plot alone.
 
+A panel with a 3D view shows both on one page, ``/panel/`` (the plot above the scene), fed
+by one websocket, ``/panel/ws``: the scene's commands and layout, the plot's layout, and
+for each wake-up of the server's thread the newest frame and the rows the page lacks in
+one message (a bundle, see :mod:`origami_lab.viewer.plot`), so the browser and a proxy
+between pay for one message per tick, not two.
+
 The websocket is read-only — the server never acts on what a page sends — and the
 server listens on 127.0.0.1 only. Loopback is not private from the browser, though: any
 page the student visits may dial ``ws://127.0.0.1:PORT/ws``. So every request is checked
@@ -43,6 +49,7 @@ import contextlib
 import threading
 from collections import deque
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 import tornado.httpserver
@@ -68,7 +75,8 @@ def command_key(cmd: dict) -> tuple:
 
 
 class _Client(tornado.websocket.WebSocketHandler):
-    """One browser's websocket: the 3D scene's (``stream="scene"``) or the plot's."""
+    """One browser's websocket: the 3D scene's (``stream="scene"``), the plot's
+    (``"plot"``) or the panel's (``"panel"``: both)."""
 
     def initialize(self, server: ViewerServer, stream: str) -> None:
         self.server = server
@@ -77,6 +85,7 @@ class _Client(tornado.websocket.WebSocketHandler):
         self.frame_no = 0  # the scene's frames: the number of the last one sent
         self.plot_epoch = -1  # the plot's rows: which window, and the last row sent
         self.plot_seq = 0
+        self.sending_frame = False  # the message being written holds a frame
 
     def prepare(self) -> None:
         refuse_unless_allowed(self, self.server._guard, need_key=True)
@@ -111,15 +120,34 @@ class _Client(tornado.websocket.WebSocketHandler):
 
     def _written(self, future) -> None:
         self.writing = False
-        if future.exception() is None and self.stream == "scene":
+        if future.exception() is None and self.sending_frame:
             self.server.frames_sent += 1
         self.kick()
+
+    @property
+    def scene(self) -> bool:
+        """This page shows the 3D scene (its commands, layout and frames go to it)."""
+        return self.stream != "plot"
+
+    @property
+    def plot(self) -> bool:
+        """This page shows the live plot (its layout and rows go to it)."""
+        return self.stream != "scene"
 
     def send_bytes(self, data: bytes | str) -> None:
         try:
             self.write_message(data, binary=isinstance(data, bytes))
         except tornado.websocket.WebSocketClosedError:
             pass
+
+
+@dataclass(frozen=True)
+class _PlotLayout:
+    """A new layout of the live plot, queued in order with its rows."""
+
+    text: str  # the page's message (JSON)
+    n_columns: int
+    window: float  # [s]
 
 
 class _Page(tornado.web.RequestHandler):
@@ -145,7 +173,9 @@ class ViewerServer:
     port : int
         TCP port on 127.0.0.1; 0 picks a free one (see :attr:`port`).
     title : str
-        Title of the page.
+        Title of the 3D page.
+    scene : bool
+        Serve the 3D page and the panel's page (else only the plot's).
 
     Attributes
     ----------
@@ -154,10 +184,14 @@ class ViewerServer:
     port : int
         The port actually bound.
     url : str
-        ``http://127.0.0.1:<port>/``, the page.
-    socket_url : str
-        ``ws://127.0.0.1:<port>/ws?origami_key=<key>``: the websocket, with this server's
-        key, for clients on this machine other than the page (tests, benchmarks).
+        ``http://127.0.0.1:<port>/``, the 3D page.
+    plot_url, panel_url : str
+        ``<url>plot/``, the live plot alone; ``<url>panel/``, the plot above the 3D view
+        (``None`` with ``scene=False``).
+    socket_url, plot_socket_url, panel_socket_url : str
+        ``ws://127.0.0.1:<port>/ws?origami_key=<key>``, ``…/plot/ws?…``, ``…/panel/ws?…``
+        (``None`` with ``scene=False``): the pages' websockets, with this server's key, for
+        clients on this machine other than the pages (tests, benchmarks).
     frames_sent : int
         Frames written to browsers so far (summed over browsers).
     """
@@ -185,7 +219,8 @@ class ViewerServer:
         self._plot_columns = 0
         self._plot_epoch = 0
         self._plot_seq = 0
-        self._plot_pending: list = []  # rows (None: clear) from any thread, not yet on the loop
+        # rows (None: clear; a _PlotLayout: a new layout) from any thread, not yet on the loop
+        self._plot_pending: list = []
         self._clients: set[_Client] = set()
         self._lock = threading.Lock()
         self._closed = False
@@ -193,12 +228,17 @@ class ViewerServer:
         self.address, self.port = sockets[0].getsockname()[:2]
         self.url = f"http://{LOOPBACK}:{self.port}/"
         self._guard = LoopbackGuard(self.port)
-        self.socket_url = f"ws://{LOOPBACK}:{self.port}/ws?{KEY_PARAMETER}={self._guard.secret}"
+        key = self._guard.secret
+        query = f"ws?{KEY_PARAMETER}={key}"
+        self.socket_url = f"ws://{LOOPBACK}:{self.port}/{query}"
+        self.plot_socket_url = f"ws://{LOOPBACK}:{self.port}/plot/{query}"
+        self.panel_socket_url = f"ws://{LOOPBACK}:{self.port}/panel/{query}" if scene else None
         if self.scene:
-            boot = live_boot(self._guard.secret)
-            self._page = render_page(boot, inline_js=False, title=title).encode("utf-8")
-        self._plot_page = plot.render_plot_page(self._guard.secret).encode("utf-8")
+            self._page = render_page(live_boot(key), inline_js=False, title=title).encode()
+            self._panel_page = plot.render_panel_page(key).encode("utf-8")
+        self._plot_page = plot.render_plot_page(key).encode("utf-8")
         self.plot_url = self.url + "plot/"
+        self.panel_url = self.url + "panel/" if self.scene else None
         self._loop = asyncio.new_event_loop()
         ready = threading.Event()
         self._thread = threading.Thread(
@@ -222,14 +262,14 @@ class ViewerServer:
             (r"/favicon\.ico", NoContent),
         ]
         if self.scene:
+            js = {"body": self._js, "content_type": "application/javascript", **guard}
             routes += [
                 (r"/", _Page, {"body": self._page, "content_type": html, **guard}),
-                (
-                    r"/main\.min\.js",
-                    _Page,
-                    {"body": self._js, "content_type": "application/javascript", **guard},
-                ),
+                (r"/main\.min\.js", _Page, js),
                 (r"/ws", _Client, {"server": self, "stream": "scene"}),
+                (r"/panel/", _Page, {"body": self._panel_page, "content_type": html, **guard}),
+                (r"/panel/main\.min\.js", _Page, js),  # the page links it next to itself
+                (r"/panel/ws", _Client, {"server": self, "stream": "panel"}),
             ]
         app = tornado.web.Application(
             routes, log_function=lambda handler: None
@@ -245,24 +285,32 @@ class ViewerServer:
 
     def _replay(self, client: _Client) -> None:
         self._clients.add(client)
-        if client.stream == "plot":
-            if self._plot_layout is not None:
-                client.send_bytes(self._plot_layout)
-            client.kick()
-            return
-        for data in self._commands.values():
-            client.send_bytes(data)
-        if self._layout is not None:
-            client.send_bytes(self._layout)
+        if client.scene:
+            for data in self._commands.values():
+                client.send_bytes(data)
+            if self._layout is not None:
+                client.send_bytes(self._layout)
+        if client.plot and self._plot_layout is not None:
+            client.send_bytes(self._plot_layout)
         client.kick()
 
     def _next_for(self, client: _Client) -> bytes | None:
-        """What ``client`` lacks: the newest frame, or the plot rows it has not had."""
-        if client.stream == "scene":
-            if self._frame is None or client.frame_no == self._frame_no:
-                return None
-            client.frame_no = self._frame_no
-            return self._frame
+        """What ``client`` lacks: the newest frame and the plot rows it has not had, as
+        one message (both in a bundle, for a panel's page), or None."""
+        frame = self._next_frame(client) if client.scene else None
+        rows = self._next_rows(client) if client.plot else None
+        client.sending_frame = frame is not None
+        if frame is None or rows is None:
+            return frame if rows is None else rows
+        return plot.pack_bundle([frame, rows])
+
+    def _next_frame(self, client: _Client) -> bytes | None:
+        if self._frame is None or client.frame_no == self._frame_no:
+            return None
+        client.frame_no = self._frame_no
+        return self._frame
+
+    def _next_rows(self, client: _Client) -> bytes | None:
         if self._plot_layout is None:
             return None
         reset = client.plot_epoch != self._plot_epoch
@@ -287,12 +335,14 @@ class ViewerServer:
             else:
                 self._commands[key] = data
             for client in list(self._clients):
-                client.send_bytes(data)
+                if client.scene:
+                    client.send_bytes(data)
 
     def _set_layout(self, text: str) -> None:
         self._layout = text
         for client in list(self._clients):
-            client.send_bytes(text)
+            if client.scene:
+                client.send_bytes(text)
 
     def _flush(self) -> None:
         with self._lock:
@@ -301,23 +351,26 @@ class ViewerServer:
             rows, self._plot_pending = self._plot_pending, []
         if frame_dirty:
             self._frame_no += 1
-            for client in list(self._clients):
-                if client.stream == "scene":
-                    client.kick()
         if rows:
             self._add_plot_rows(rows)
+        for client in list(self._clients):  # after both: a panel's page gets them together
+            if (frame_dirty and client.scene) or (rows and client.plot):
+                client.kick()
 
-    def _set_plot_layout(self, text: str, n_columns: int, window: float) -> None:
-        self._plot_layout, self._plot_columns, self._plot_window = text, n_columns, window
+    def _set_plot_layout(self, layout: _PlotLayout) -> None:
+        self._plot_layout = layout.text
+        self._plot_columns, self._plot_window = layout.n_columns, layout.window
         self._plot_rows.clear()
         self._plot_epoch += 1
         for client in list(self._clients):
-            if client.stream == "plot":
-                client.send_bytes(text)
-                client.kick()
+            if client.plot:
+                client.send_bytes(layout.text)  # _flush kicks them after
 
     def _add_plot_rows(self, rows: list) -> None:
         for row in rows:
+            if isinstance(row, _PlotLayout):
+                self._set_plot_layout(row)
+                continue
             if row is None:  # clear
                 self._plot_rows.clear()
                 self._plot_epoch += 1
@@ -330,9 +383,6 @@ class ViewerServer:
             t_min = self._plot_rows[-1][1][0] - self._plot_window
             while self._plot_rows[0][1][0] < t_min or len(self._plot_rows) > plot.MAX_ROWS:
                 self._plot_rows.popleft()
-        for client in list(self._clients):
-            if client.stream == "plot":
-                client.kick()
 
     async def _shutdown(self) -> None:
         self._http.stop()
@@ -366,9 +416,16 @@ class ViewerServer:
         self._wake()
 
     def set_plot(self, layout: dict) -> None:
-        """Describe the live plot (see :func:`~origami_lab.viewer.plot.plot_layout`); clears it."""
+        """Describe the live plot (see :func:`~origami_lab.viewer.plot.plot_layout`); clears it.
+
+        It takes its place among the rows: a row given after it (from any thread) is drawn
+        on it, one given before is not.
+        """
         text = plot.layout_message(layout)
-        self._call(self._set_plot_layout, text, len(layout["columns"]), float(layout["window_s"]))
+        new = _PlotLayout(text, len(layout["columns"]), float(layout["window_s"]))
+        with self._lock:
+            self._plot_pending.append(new)
+        self._wake()
 
     def plot_rows(self, rows, *, clear: bool = False) -> None:
         """Add rows (k, n_columns) to the live plot, first column the time [s].
@@ -420,7 +477,7 @@ class ViewerServer:
 
     @property
     def n_clients(self) -> int:
-        """Browsers connected now (3D pages and plot pages)."""
+        """Browsers connected now (3D pages, plot pages and panel pages)."""
         return len(self._clients)
 
     def _call(self, fn, *args) -> None:
