@@ -9,9 +9,10 @@ clock (``pthread_getcpuclockid``) is read before and after, and the lab's step
 panel's own share shows apart from it: **panel = updater − lab step + server thread**
 (the viewer's frame, the plot's row, the readouts, and the tornado loop that sends them).
 
-By default a reader stands in for the browser (or the proxy in front of it): websocket
-clients on the 3D view's and the live plot's sockets, in a process of their own, so the
-server writes every message as it would to a page; they count what they receive.
+By default a reader stands in for the browser (or the proxy in front of it): a websocket
+client on the socket the panel's frame opens (the panel's page, plot and 3D view; the
+plot's page without a 3D view), in a process of its own, so the server writes every
+message as it would to a page; it counts what it receives.
 """
 
 from __future__ import annotations
@@ -83,9 +84,8 @@ def measure(viewer, seconds: float, client: bool) -> None:
         panel.connect()
         server = panel._plot_server
         if client:
-            urls = [server.socket_url.replace("/ws?", "/plot/ws?")]
-            if panel.viewer is not None:
-                urls.append(server.socket_url)
+            # what the panel's one frame opens: the panel's page, or the plot's alone
+            urls = [server.plot_socket_url if panel.viewer is None else server.panel_socket_url]
             readers = _Readers(urls)
         lab_cpu = [0.0]
         step = panel.lab.step
@@ -131,7 +131,7 @@ def measure(viewer, seconds: float, client: bool) -> None:
     )
     print(f"  the panel's own share (updater − lab step + server thread): {own:5.2f} ms")
     for url, a, b in zip(readers.urls if readers else [], m0, m1, strict=True):
-        what = "plot" if "/plot/" in url else "3D view"
+        what = "plot" if "/plot/" in url else "panel (plot and 3D view)"
         msgs, size = b[0] - a[0], b[1] - a[1]
         print(f"  {what} socket: {msgs / n:4.2f} messages, {size / n:6.0f} bytes per update")
 
