@@ -485,6 +485,13 @@ def test_the_panel_page_draws_plot_and_scene_from_one_websocket(page, tmp_path):
                 return [r.top, r.height]; })"""
         )
         assert boxes == [[0, 270], [270, 420]], boxes
+        # meshcat sizes its canvas to the window and puts its controls at the page's top:
+        # here both belong to the view
+        canvas, controls = page.evaluate(
+            """() => [viewer.renderer.domElement.getBoundingClientRect().height,
+                      document.querySelector("body > .dg").getBoundingClientRect().top]"""
+        )
+        assert (canvas, controls) == (420, 270)
         wait_painted(page)
         page.screenshot(path=str(tmp_path / "panel.png"))
         assert_not_blank(pixels(page)[270:])  # the 3D view is drawn under the plot

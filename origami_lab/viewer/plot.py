@@ -196,6 +196,11 @@ window.origamiRoute = origamiPanelRoute;
 {
   const sceneStatus = origami.status.bind(origami);
   origami.status = (text) => { sceneStatus(text); plot.status(text); };
+  // meshcat sizes its canvas to the window's height: here the view has the pane's
+  const pane = document.getElementById("meshcat-pane");
+  const size = viewer.set_3d_pane_size.bind(viewer);
+  viewer.set_3d_pane_size = (w, h) => size(w ?? pane.offsetWidth, h ?? pane.offsetHeight);
+  viewer.set_3d_pane_size();
 }
 """
 
@@ -217,7 +222,9 @@ def render_panel_page(
         raise ValueError("the plot's script contains '</script' and cannot be inlined")
     style = (
         f"<style>\n  :root {{ --plot-height: {int(plot_height)}px; }}\n"
-        "  #meshcat-pane { height: calc(100vh - var(--plot-height)); }\n  </style>"
+        "  #meshcat-pane { height: calc(100vh - var(--plot-height)); }\n"
+        "  /* meshcat's controls sit at the top of the page: here, of the view */\n"
+        "  body > .dg { top: var(--plot-height) !important; }\n  </style>"
     )
     for slot, value in (
         ("<!--EXTRA_HEAD-->", style),
