@@ -34,7 +34,14 @@ from origami_lab.viewer import (
 )
 from origami_lab.viewer.export import recorded_frames
 from origami_lab.viewer.live import frame_html
-from origami_lab.viewer.page import FRAME_MAGIC, pack_frame, unpack_frame
+from origami_lab.viewer.page import (
+    CONFIG_MAGIC,
+    FRAME_MAGIC,
+    pack_config,
+    pack_frame,
+    unpack_config,
+    unpack_frame,
+)
 from origami_lab.viewer.plot import plot_layout, unpack_rows
 from origami_lab.viewer.scene import (
     annulus_mesh,
@@ -310,13 +317,16 @@ def receive(viewer, n_messages):
 
 
 def decode(messages):
-    """Split websocket messages into meshcat commands, layouts and frames."""
+    """Split websocket messages into meshcat commands, layouts and frames (transforms, or
+    the contents of a config frame)."""
     cmds, layouts, frames = [], [], []
     for m in messages:
         if isinstance(m, str):
             layouts.append(json.loads(m))
         elif m.startswith(FRAME_MAGIC):
             frames.append(unpack_frame(m))
+        elif m.startswith(CONFIG_MAGIC):
+            frames.append(unpack_config(m))
         else:
             cmds.append(umsgpack.unpackb(m))
     return cmds, layouts, frames
@@ -343,12 +353,16 @@ def test_server_is_on_loopback_and_serves_page_and_meshcat_js(viewer):
 
 def test_new_client_gets_the_scene_then_only_transforms(viewer):
     n_static = len(viewer.scene.static_commands())
-    viewer.update(BENT, ghost=kinematics.Config(0.16, 0.1, 0.3))
+    truth = kinematics.Config(0.16, 0.1, 0.3)
+    viewer.update(BENT, ghost=truth)
     # Replay: every command (the ghost's visibility replaced in place), the layout, a frame.
     first = receive(viewer, n_static + 2)
     cmds, layouts, frames = decode(first)
     assert len(cmds) == n_static and layouts[0]["paths"] == list(viewer.scene.paths)
-    np.testing.assert_allclose(frames[0], viewer.transforms, atol=1e-6)
+    assert layouts[0]["scene"] == json.loads(json.dumps(viewer.scene.page_layout()))
+    # the frame is the configuration, to the last bit, from which the page computes
+    assert frames[0]["cfg"].tolist() == list(BENT) and frames[0]["kind"] == "shape"
+    assert frames[0]["ghost"].tolist() == list(truth)
     ghost_on = [c["value"] for c in cmds if c["path"] == "/origami/ghost" and "value" in c]
     assert ghost_on == [True]
 
@@ -364,12 +378,15 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
             cfg = kinematics.Config(0.16, 0.3 * k, 0.2 + 0.1 * k)
             viewer.update(cfg)
             got.append(await asyncio.wait_for(ws.read_message(), 10))
-            np.testing.assert_allclose(unpack_frame(got[-1]), viewer.transforms, atol=1e-6)
+            frame = unpack_config(got[-1])
+            assert frame["cfg"].tolist() == list(cfg) and frame["ghost"] is None
+            assert frame["trail_pushes"] == viewer._trail.n_pushed
         await _close(ws)
         return got
 
     got = asyncio.run(run())
-    assert all(isinstance(m, bytes) and m.startswith(FRAME_MAGIC) for m in got)
+    assert all(isinstance(m, bytes) and m.startswith(CONFIG_MAGIC) for m in got)
+    assert {len(m) for m in got} == {40}  # not 77 matrices (4936 bytes)
 
 
 def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
@@ -389,7 +406,7 @@ def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
 
     first, second = asyncio.run(run())
     assert first != second  # the frame after a repeated one is b's, not a's again
-    np.testing.assert_allclose(unpack_frame(second), viewer.transforms, atol=1e-6)
+    assert unpack_config(second)["cfg"].tolist() == [0.16, 0.6, 0.4]
 
 
 def test_frames_and_rows_sent_together_go_in_one_wake_up_and_a_page_gets_what_it_lacks():

@@ -7,12 +7,13 @@ import json
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from origami_lab import kinematics
 from origami_lab.geometry import ManipulatorGeometry
-from origami_lab.viewer.page import pack_frame
+from origami_lab.viewer.page import pack_config, pack_frame
 from origami_lab.viewer.scene import ManipulatorScene, TipTrail, ViewerStyle, ghost_kind
 from origami_lab.viewer.server import ViewerServer
 
@@ -194,7 +195,11 @@ class ManipulatorViewer:
 
     The scene (units along the PCC backbone, rings, tendons, base and motor box, tip
     and its fading trail, optional ghost) is built once; each :meth:`update` then sends
-    one message holding the transforms of every moving part, never geometry.
+    one small message, never geometry: a config frame (the configuration and the ghost,
+    64 bytes at most), from which the page computes the transforms of every moving part
+    itself (:func:`~origami_lab.viewer.page.pack_config`). A scene the page cannot compute
+    (:meth:`ManipulatorScene.page_layout` None, a stack's) sends the transforms instead.
+    :attr:`transforms` computes them in Python too, when asked.
 
     Parameters
     ----------
@@ -237,13 +242,15 @@ class ManipulatorViewer:
         self._trail = TipTrail(self.scene.style.trail_length, self.scene.style.trail_step)
         self._ghost_kind = "none"
         self._ghost = None
+        self._trail_epoch = 0  # clear_trail()s, for the page
         self.config: kinematics.Config | None = None
         self.tip: np.ndarray | None = None
-        self.transforms: np.ndarray | None = None
         self.n_updates = 0
+        self._drawn: _Drawn | None = None
+        self._page_layout = self.scene.page_layout()
         self._server = ViewerServer(port)
         self._server.send_commands(self.scene.static_commands())
-        self._server.set_layout(self.scene.paths)
+        self._server.set_layout(self.scene.paths, self._page_layout)
         self.update(self._rest_config())
         self.clear_trail()
 
@@ -300,7 +307,7 @@ class ManipulatorViewer:
     # -- drawing -------------------------------------------------------------------
 
     def update(self, cfg: kinematics.Config, ghost=None) -> None:
-        """Draw configuration ``cfg`` (and a ghost), sending transforms only.
+        """Draw configuration ``cfg`` (and a ghost): one config frame to the page.
 
         Parameters
         ----------
@@ -310,18 +317,48 @@ class ManipulatorViewer:
             A second shape (e.g. the plant's truth), a tip position [m] (e.g. motion
             capture, in the base frame), or None to hide the ghost.
         """
+        cfg = self.scene.check_config(cfg, "cfg")
         kind = ghost_kind(ghost)
-        transforms, tip = self.scene.frame(cfg, ghost)
-        self.scene.put_trail(transforms, tip, self._trail.push(tip))
+        if kind == "shape":
+            ghost = self.scene.check_config(ghost, "ghost")
+        elif kind == "tip":
+            ghost = np.array(ghost, dtype=float)  # a copy: drawn later, when asked
+        tip = self.scene.tip(cfg)
+        self._drawn = _Drawn(cfg, ghost, self._trail.push(tip))
         if kind != self._ghost_kind:
             self._server.send_commands(self.scene.ghost_commands(kind))
             self._ghost_kind = kind
-        self._server.send_frame(pack_frame(transforms))
-        self.config = kinematics.Config(*(float(np.asarray(x)) for x in cfg))
-        self.tip = tip
-        self._ghost = ghost
-        self.transforms = transforms
+        self._send(kind)
+        self.config, self.tip, self._ghost = cfg, tip, ghost
         self.n_updates += 1
+
+    def _send(self, kind: str) -> None:
+        """Send the page the frame of :attr:`_drawn`: a config frame, or its transforms."""
+        drawn = self._drawn
+        if self._page_layout is None:
+            self._server.send_frame(pack_frame(self.transforms))
+            return
+        ghost = () if drawn.ghost is None else tuple(float(x) for x in drawn.ghost)
+        frame = pack_config(
+            drawn.cfg,
+            kind,
+            ghost,
+            trail_epoch=self._trail_epoch,
+            trail_pushes=self._trail.n_pushed,
+        )
+        self._server.send_frame(frame)
+
+    @property
+    def transforms(self) -> np.ndarray | None:
+        """The transforms (len(scene.paths), 4, 4) of the last frame, trail included,
+        as :meth:`ManipulatorScene.transforms` gives them (the page computes the same
+        from the config frame). Computed when first asked after an update."""
+        drawn = self._drawn
+        if drawn is None:
+            return None
+        if drawn.transforms is None:
+            drawn.transforms = self.scene.transforms(drawn.cfg, drawn.ghost, drawn.trail)
+        return drawn.transforms
 
     def update_tendons(self, lengths, ghost=None) -> None:
         """Draw the shape of tendon lengths ``lengths`` (3,) [m], through eq. (3).
@@ -333,10 +370,10 @@ class ManipulatorViewer:
     def clear_trail(self) -> None:
         """Forget the tip's trail (it restarts at the current tip)."""
         self._trail.clear()
+        self._trail_epoch += 1
         if self.config is not None:
-            self._trail.push(self.tip)
-            self.transforms = self.scene.transforms(self.config, self._ghost, self._trail.points)
-            self._server.send_frame(pack_frame(self.transforms))
+            self._drawn = _Drawn(self.config, self._ghost, self._trail.push(self.tip))
+            self._send(self._ghost_kind)
 
     def transform(self, path: str) -> np.ndarray:
         """The last transform (4, 4) sent for moving node ``path`` (e.g. ``"/origami/tip"``)."""
@@ -376,3 +413,14 @@ class ManipulatorViewer:
 
     def __repr__(self) -> str:
         return f"<ManipulatorViewer at {self.url} ({self.n_clients} browser(s))>"
+
+
+@dataclass(eq=False)
+class _Drawn:
+    """What the last frame drew: the shape, the ghost, the trail's points (newest first),
+    and its transforms once asked for (:attr:`ManipulatorViewer.transforms`)."""
+
+    cfg: kinematics.Config
+    ghost: object
+    trail: np.ndarray
+    transforms: np.ndarray | None = None

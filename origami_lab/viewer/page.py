@@ -6,9 +6,16 @@ it), so that behind jupyter-server-proxy (``…/user/x/proxy/8123/``) the proxy 
 kept — meshcat's stock page connects to ``ws://<host>/`` and loses it (meshcat-dev/meshcat
 issue 67). Exported, the page inlines the JavaScript, the scene and the recorded frames.
 
-Frames of transforms travel as ``FRAME_MAGIC``, a uint32 count N, then N column-major
-float32 4×4 matrices in the order of the layout (the moving nodes' paths), so one update
-of the whole scene is one websocket message.
+One update of the whole scene is one websocket message, a frame of one of two kinds, whose
+nodes are those of the layout (the moving nodes' paths, :func:`layout_message`), in order:
+
+* a **config frame** (:func:`pack_config`, ``CONFIG_MAGIC``): the configuration and the
+  ghost, 40 or 64 bytes, from which the page computes every transform itself
+  (``scene.js``, the same numbers as :meth:`ManipulatorScene.frame
+  <origami_lab.viewer.scene.ManipulatorScene.frame>` and ``put_trail``) with the scene's
+  fixed parameters, sent once in the layout. The live view of one module sends these.
+* a **frame of transforms** (:func:`pack_frame`, ``FRAME_MAGIC``): a uint32 count N, then
+  N column-major float32 4×4 matrices. A stack of modules and the HTML export send these.
 """
 
 from __future__ import annotations
@@ -24,6 +31,10 @@ import numpy as np
 from origami_lab.loopback import KEY_PARAMETER
 
 FRAME_MAGIC = b"OLF1"
+CONFIG_MAGIC = b"OLC1"
+GHOST_KINDS = ("none", "shape", "tip")
+"""The ghost's kinds, by their number in a config frame."""
+_CONFIG_HEADER = struct.Struct("<4sB3xII")  # magic, ghost kind, trail epoch, trail pushes
 
 
 def meshcat_js_path() -> Path:
@@ -46,8 +57,14 @@ def _template() -> str:
     return resources.files("origami_lab.viewer").joinpath("page.html").read_text("utf-8")
 
 
+def scene_js() -> str:
+    """``scene.js``: the page's computation of a config frame's transforms."""
+    return resources.files("origami_lab.viewer").joinpath("scene.js").read_text("utf-8")
+
+
 def render_page(boot: str, *, inline_js: bool, title: str = "origami_lab viewer") -> str:
-    """The HTML page with the client ``boot`` script; meshcat's JS inlined or linked."""
+    """The HTML page with the client ``boot`` script; meshcat's JS inlined or linked
+    (``scene.js`` is always inlined)."""
     if inline_js:
         js = meshcat_js().decode("utf-8")
         if "</script" in js.lower():  # would end the inline <script> early
@@ -56,7 +73,12 @@ def render_page(boot: str, *, inline_js: bool, title: str = "origami_lab viewer"
     else:
         script = '<script src="main.min.js"></script>'
     html = _template()
-    for key, value in (("__TITLE__", title), ("__BOOT__", boot), ("__MESHCAT_SCRIPT__", script)):
+    for key, value in (
+        ("__TITLE__", title),
+        ("__BOOT__", boot),
+        ("__SCENE_JS__", scene_js()),
+        ("__MESHCAT_SCRIPT__", script),
+    ):
         html = html.replace(key, value, 1)
     return html
 
@@ -101,12 +123,10 @@ function origamiConnect() {
   ws.onmessage = (event) => {
     if (typeof event.data === "string") {
       const msg = JSON.parse(event.data);
-      if (msg.type === "origami_layout") origami.setLayout(msg.paths);
+      if (msg.type === "origami_layout") origami.setLayout(msg.paths, msg.scene);
       return;
     }
-    const bytes = new Uint8Array(event.data);
-    if (origami.isFrame(bytes)) origami.applyFrame(new Float32Array(event.data, 8));
-    else origami.applyCommand(bytes);
+    origami.receive(event.data);
   };
   ws.onclose = () => {
     origami.connected = false;
@@ -138,6 +158,62 @@ def unpack_frame(data: bytes) -> np.ndarray:
     return m.reshape(n, 4, 4).transpose(0, 2, 1)
 
 
-def layout_message(paths) -> str:
-    """The text message announcing the moving nodes, in frame order."""
-    return json.dumps({"type": "origami_layout", "paths": list(paths)})
+def pack_config(
+    cfg, kind: str = "none", ghost=(), *, trail_epoch: int = 0, trail_pushes: int = 0
+) -> bytes:
+    """One config frame: the shape to draw, and the ghost, for the page to compute.
+
+    Parameters
+    ----------
+    cfg : sequence of 3 floats
+        L [m], φ [rad], θ [rad] of the estimate (checked by the caller).
+    kind : {"none", "shape", "tip"}
+        The ghost's kind (:func:`~origami_lab.viewer.scene.ghost_kind`).
+    ghost : sequence of 3 floats, or empty for no ghost
+        The ghost's L [m], φ, θ [rad] (shape) or its x, y, z [m] (tip).
+    trail_epoch, trail_pushes : int
+        How many times the trail was cleared, and how many tips it took since (the page
+        keeps its own tip as the trail's newest whenever ``trail_pushes`` moves on, and
+        starts a new trail whenever ``trail_epoch`` does). Kept modulo 2³².
+
+    Returns
+    -------
+    bytes
+        ``CONFIG_MAGIC``, the ghost's kind (uint8), 3 zero bytes, the two counts (uint32),
+        then the numbers as little-endian float64: 40 bytes, or 64 with a ghost.
+    """
+    values = (*cfg, *ghost)
+    if kind not in GHOST_KINDS or len(values) != (3 if kind == "none" else 6):
+        raise ValueError(
+            f"a config frame needs 3 numbers and a ghost of kind none, or 6 and one of kind "
+            f"shape or tip; got {len(values)} numbers and kind {kind!r}"
+        )
+    head = _CONFIG_HEADER.pack(
+        CONFIG_MAGIC, GHOST_KINDS.index(kind), trail_epoch % 2**32, trail_pushes % 2**32
+    )
+    return head + struct.pack(f"<{len(values)}d", *values)
+
+
+def unpack_config(data: bytes) -> dict:
+    """The contents of a config frame: ``cfg`` (3,), ``kind``, ``ghost`` (3,) or None,
+    ``trail_epoch``, ``trail_pushes``."""
+    if data[:4] != CONFIG_MAGIC:
+        raise ValueError(f"not a config frame: starts with {data[:4]!r}, not {CONFIG_MAGIC!r}")
+    _, kind, epoch, pushes = _CONFIG_HEADER.unpack_from(data)
+    values = np.frombuffer(data, dtype="<f8", offset=_CONFIG_HEADER.size)
+    if kind >= len(GHOST_KINDS) or len(values) != (3 if kind == 0 else 6):
+        raise ValueError(f"config frame of ghost kind {kind} holds {len(values)} numbers")
+    return {
+        "cfg": values[:3],
+        "kind": GHOST_KINDS[kind],
+        "ghost": values[3:] if kind else None,
+        "trail_epoch": epoch,
+        "trail_pushes": pushes,
+    }
+
+
+def layout_message(paths, scene: dict | None = None) -> str:
+    """The text message announcing the moving nodes, in frame order, and, for config
+    frames, the scene's fixed parameters (:meth:`ManipulatorScene.page_layout
+    <origami_lab.viewer.scene.ManipulatorScene.page_layout>`)."""
+    return json.dumps({"type": "origami_layout", "paths": list(paths), "scene": scene})

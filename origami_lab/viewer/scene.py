@@ -309,10 +309,13 @@ class TipTrail:
         self.length = int(length)
         self.step = float(step)
         self._points = np.zeros((0, 3))
+        #: How many tips the trail took since it was made or last cleared.
+        self.n_pushed = 0
 
     def clear(self) -> None:
         """Forget every past position."""
         self._points = np.zeros((0, 3))
+        self.n_pushed = 0
 
     def push(self, tip) -> np.ndarray:
         """Add ``tip`` (3,) [m] if it moved ``step`` from the newest; return all (k, 3)."""
@@ -323,6 +326,7 @@ class TipTrail:
             if not np.sqrt(move @ move) >= self.step:
                 return self._points
         self._points = np.concatenate([tip, self._points])[: self.length]
+        self.n_pushed += 1
         return self._points
 
     @property
@@ -566,6 +570,10 @@ class ManipulatorScene:
 
     # -- moving part ---------------------------------------------------------------
 
+    def check_config(self, cfg, what: str = "cfg") -> kinematics.Config:
+        """``cfg`` as this scene draws it, checked: one module's Config of floats."""
+        return _scalar_config(cfg, what)
+
     def tip(self, cfg: kinematics.Config) -> np.ndarray:
         """Tip position (3,) [m] of the n-link model, eq. (2)."""
         return kinematics.tip_position(_scalar_config(cfg, "cfg"), self.geometry.n_links)
@@ -650,6 +658,33 @@ class ManipulatorScene:
         m[self._slices["ghost_tip"]] = translations(np.zeros(3), 1.4 * self.style.tip_radius)
         return m
 
+    def page_layout(self) -> dict | None:
+        """What the page needs to compute a frame from a configuration itself, or None.
+
+        The fixed parameters of :meth:`frame` and :meth:`put_trail`, sent once with the
+        layout (:func:`~origami_lab.viewer.page.layout_message`) so that each update is a
+        config frame (:func:`~origami_lab.viewer.page.pack_config`) from which the page's
+        ``scene.js`` computes every transform: ``n_links``, ``pitch`` [m], the tendon
+        ``holes`` in a ring's frame [m], the tip's and the ghost tip's radii [m] (the
+        still rows' scales), the trail's radii [m] (newest first), and the ``slices`` of
+        :attr:`paths` that each group of nodes takes, ``[first, end)``.
+        """
+        still = self._still_rows
+        return {
+            "n_links": self.geometry.n_links,
+            "pitch": self.pitch,
+            "holes": self._holes[:, :2].tolist(),
+            "tip_radius": float(still[self._slices["tip"]][0, 0, 0]),
+            "ghost_tip_radius": float(still[self._slices["ghost_tip"]][0, 0, 0]),
+            "trail_radii": self._trail_radii().tolist(),
+            "slices": {name: [sl.start, sl.stop] for name, sl in self._slices.items()},
+        }
+
+    def _trail_radii(self) -> np.ndarray:
+        """Radii [m] of the trail's spheres, newest first: older is smaller."""
+        k = self.style.trail_length
+        return self.style.tip_radius * (0.8 - 0.5 * np.arange(k) / k)
+
     def _trail_transforms(self, tip, trail) -> np.ndarray:
         k = self.style.trail_length
         pts = np.asarray(tip, dtype=float)[None] if trail is None else np.asarray(trail, float)
@@ -660,8 +695,7 @@ class ManipulatorScene:
             raise ValueError(f"trail must have shape (1…{k}, 3) [m], got {pts.shape}")
         # Slots past the kept points wait, hidden inside the oldest one.
         filled = np.vstack([pts, np.repeat(pts[-1:], k - len(pts), axis=0)])
-        radius = self.style.tip_radius * (0.8 - 0.5 * np.arange(k) / k)
-        out = translations(filled, radius)
+        out = translations(filled, self._trail_radii())
         self._last_trail = (pts.copy(), out)
         return out
 
@@ -670,12 +704,16 @@ class ManipulatorScene:
 
 
 def _scalar_config(cfg, what: str) -> kinematics.Config:
+    """``cfg`` as a Config of three floats, checked as the kinematics check it: L > 0 m,
+    φ finite, θ ≥ 0 rad, all finite."""
     try:
         values = [float(np.asarray(x)) for x in cfg]
     except (TypeError, ValueError) as err:
         raise ValueError(f"{what} must be a Config of scalars (one shape), got {cfg!r}") from err
-    if len(values) != 3 or not values[0] > 0:
+    if len(values) != 3 or not 0 < values[0] < np.inf:
         raise ValueError(f"{what} must be a Config with L > 0 m, got {cfg!r}")
+    if not (np.isfinite(values[1]) and 0 <= values[2] < np.inf):
+        raise ValueError(f"{what} must be a Config with φ finite and θ ≥ 0 rad, got {cfg!r}")
     return kinematics.Config(*values)
 
 

@@ -348,9 +348,10 @@ class ViewerServer:
         items = [(command_key(c), umsgpack.packb(c)) for c in commands]
         self._call(self._store_and_send, items)
 
-    def set_layout(self, paths: Iterable[str]) -> None:
-        """Announce the moving nodes, in the order of the rows of each frame."""
-        self._call(self._set_layout, layout_message(paths))
+    def set_layout(self, paths: Iterable[str], scene: dict | None = None) -> None:
+        """Announce the moving nodes, in the order of the rows of each frame, and the
+        scene's fixed parameters for config frames (see :func:`.page.layout_message`)."""
+        self._call(self._set_layout, layout_message(paths, scene))
 
     def send_frame(self, frame: bytes) -> None:
         """Send a frame of transforms (see :func:`~origami_lab.viewer.page.pack_frame`).

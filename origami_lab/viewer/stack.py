@@ -26,7 +26,6 @@ from origami_lab import kinematics
 from origami_lab.geometry import StackGeometry
 from origami_lab.viewer._meshcat import geometry as mg
 from origami_lab.viewer.live import ManipulatorViewer
-from origami_lab.viewer.page import pack_frame
 from origami_lab.viewer.scene import (
     ROOT,
     ManipulatorScene,
@@ -188,6 +187,14 @@ class StackScene(ManipulatorScene):
         m[self._slices["trail"]] = 0.0
         return m, m[self._slices["tip"]][0, :3, 3].copy()
 
+    def page_layout(self) -> None:
+        """None: the page computes one module's frames, a stack sends its transforms."""
+        return None
+
+    def check_config(self, cfg, what: str = "cfg") -> kinematics.Config:
+        """``cfg`` checked: the stack's Config, fields of shape (n_modules,)."""
+        return self._configs(cfg, what)
+
     def _configs(self, cfg, what: str) -> kinematics.Config:
         n = self.stack.n_modules
         try:
@@ -236,19 +243,6 @@ class StackViewer(ManipulatorViewer):
         n = self.geometry.n_modules
         rest = np.array([m.rest_length for m in self.geometry.modules])
         return kinematics.Config(rest, np.zeros(n), np.zeros(n))
-
-    def update(self, cfg: kinematics.Config, ghost=None) -> None:
-        """Draw the stack's configurations ``cfg`` (fields (n_modules,)) and a ghost."""
-        cfg = self.scene._configs(cfg, "cfg")
-        kind = ghost_kind(ghost)
-        tip = self.scene.tip(cfg)
-        transforms = self.scene.transforms(cfg, ghost, self._trail.push(tip))
-        if kind != self._ghost_kind:
-            self._server.send_commands(self.scene.ghost_commands(kind))
-            self._ghost_kind = kind
-        self._server.send_frame(pack_frame(transforms))
-        self.config, self.tip, self._ghost, self.transforms = cfg, tip, ghost, transforms
-        self.n_updates += 1
 
     def update_tendons(self, lengths, ghost=None) -> None:
         """Draw the shape of the stack's tendon lengths (n_tendons,) [m], base up
