@@ -624,3 +624,106 @@ def test_export_from_tendon_lengths_and_bad_input(tmp_path):
             np.arange(5.0),
             ghosts=np.zeros((4, 3)),
         )
+
+
+# ------------------------------------------------------------------ config frames
+
+
+def test_config_frame_round_trip_holds_every_bit_and_says_what_it_needs():
+    cfg = [0.155, -2.5, 1e-300]
+    data = pack_config(cfg, trail_epoch=2**32 + 3, trail_pushes=7)
+    assert data.startswith(CONFIG_MAGIC) and len(data) == 40
+    got = unpack_config(data)
+    assert got["cfg"].tolist() == cfg and got["kind"] == "none" and got["ghost"] is None
+    assert (got["trail_epoch"], got["trail_pushes"]) == (3, 7)  # modulo 2³²
+    tip = [0.01, np.nan, 0.15]  # a marker out of sight travels as it is
+    got = unpack_config(pack_config(cfg, "tip", tip))
+    assert got["kind"] == "tip" and np.array_equal(got["ghost"], tip, equal_nan=True)
+    assert len(pack_config(cfg, "shape", cfg)) == 64
+    with pytest.raises(ValueError, match="6 and one of kind shape or tip; got 3 numbers"):
+        pack_config(cfg, "shape")
+    with pytest.raises(ValueError, match="kind 'ghost'"):
+        pack_config(cfg, "ghost", cfg)
+    with pytest.raises(ValueError, match="not a config frame"):
+        unpack_config(pack_frame(np.eye(4)[None]))
+    with pytest.raises(ValueError, match="ghost kind 0 holds 4 numbers"):
+        unpack_config(pack_config(cfg) + bytes(8))
+
+
+def test_an_update_sends_the_configuration_and_python_computes_transforms_only_when_asked(
+    viewer, monkeypatch
+):
+    calls = []
+    real, real_frame = viewer.scene.transforms, viewer.scene.frame
+    monkeypatch.setattr(viewer.scene, "frame", lambda *a: (calls.append(a), real_frame(*a))[1])
+    sent = []
+    monkeypatch.setattr(viewer._server, "send_frame", sent.append)
+    truth = kinematics.Config(0.165, -1.0, 0.4)
+    for k in range(5):
+        viewer.update(kinematics.Config(0.16, 0.5 * k, 0.1 * k), ghost=truth)
+    assert calls == [] and len(sent) == 5 and viewer.n_updates >= 5
+    assert viewer.config == kinematics.Config(0.16, 2.0, 0.4)
+    np.testing.assert_allclose(viewer.tip, kinematics.tip_position(viewer.config, G.n_links))
+    m = viewer.transforms
+    np.testing.assert_allclose(viewer.transform("/origami/tip")[:3, 3], viewer.tip, atol=1e-15)
+    assert len(calls) == 1 and viewer.transforms is m  # once per update, then kept
+    trail = viewer._trail.points
+    np.testing.assert_array_equal(m, real(viewer.config, truth, trail))
+    viewer.update(BENT)
+    assert viewer.transforms is not m and len(calls) == 3
+    # the message holds what the page needs: the shape, no ghost, the trail's counts
+    last = unpack_config(sent[-1])
+    assert last["cfg"].tolist() == list(BENT) and last["kind"] == "none"
+    assert last["trail_pushes"] == viewer._trail.n_pushed == len(trail) + 1
+    viewer.clear_trail()
+    after = unpack_config(sent[-1])
+    assert after["trail_epoch"] == last["trail_epoch"] + 1 and after["trail_pushes"] == 1
+    np.testing.assert_array_equal(viewer._trail.points, [viewer.tip])
+
+
+def test_a_tip_ghost_is_copied_and_bad_shapes_are_refused_at_the_update(viewer):
+    mocap = np.array([0.01, -0.02, 0.15])
+    viewer.update(BENT, ghost=mocap)
+    mocap[:] = 0  # the caller's buffer, reused: the lazy transforms still show the old tip
+    np.testing.assert_allclose(viewer.transform("/origami/ghost/tip")[:3, 3], [0.01, -0.02, 0.15])
+    for bad, match in [
+        (kinematics.Config(np.nan, 0.0, 0.1), "L > 0"),
+        (kinematics.Config(0.16, np.inf, 0.1), "a finite φ"),
+        (kinematics.Config(0.16, 0.0, -0.1), "θ ≥ 0"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            viewer.update(bad)
+        with pytest.raises(ValueError, match=f"ghost must be a Config with {match}"):
+            viewer.update(BENT, ghost=bad)
+
+
+def test_the_layout_gives_the_page_the_scenes_fixed_parameters(scene):
+    layout = scene.page_layout()
+    assert layout["n_links"] == G.n_links and layout["pitch"] == scene.pitch
+    np.testing.assert_array_equal(layout["holes"], G.tendon_holes)
+    m = scene.transforms(BENT)
+    assert layout["tip_radius"] == m[scene.paths.index("/origami/tip"), 0, 0]
+    assert layout["ghost_tip_radius"] == m[scene.paths.index("/origami/ghost/tip"), 0, 0]
+    trail = rows(scene, "/origami/trail/")
+    assert layout["trail_radii"] == m[trail, 0, 0].tolist()
+    for group, (first, end) in layout["slices"].items():
+        prefix = {"units": "units/", "rings": "rings/", "tendons": "tendons/", "tip": "tip",
+                  "trail": "trail/", "ghost_links": "ghost/shape/links/",
+                  "ghost_rings": "ghost/shape/rings/", "ghost_tip": "ghost/tip"}[group]  # fmt: skip
+        assert all(p.startswith(f"/origami/{prefix}") for p in scene.paths[first:end]), group
+    assert sum(end - first for first, end in layout["slices"].values()) == len(scene.paths)
+    assert json.loads(json.dumps(layout)) == layout  # JSON keeps every float
+
+
+def test_a_stack_viewer_still_sends_its_transforms():
+    from origami_lab.geometry import StackGeometry
+    from origami_lab.viewer.stack import StackViewer
+
+    with StackViewer(StackGeometry.uniform(2)) as v:
+        sent = []
+        v._server.send_frame = sent.append
+        cfg = kinematics.Config(np.array([0.15, 0.16]), np.array([0.3, -1.0]), np.array([0.4, 0.2]))
+        v.update(cfg)
+        assert v.scene.page_layout() is None and sent[-1].startswith(FRAME_MAGIC)
+        np.testing.assert_allclose(unpack_frame(sent[-1]), v.transforms, atol=1e-6)
+        assert v.config.L.shape == (2,)

@@ -22,6 +22,7 @@ from origami_lab.geometry import ManipulatorGeometry
 from origami_lab.viewer import ManipulatorViewer, ViewerServer, export_html
 from origami_lab.viewer.headless import CHROMIUM_ARGS
 from origami_lab.viewer.live import frame_html
+from origami_lab.viewer.page import pack_config
 from origami_lab.widgets import LabPanel
 
 pytestmark = pytest.mark.tool
@@ -172,6 +173,155 @@ def test_page_reconnects_and_gets_the_current_scene_replayed(browser):
         path = "/origami/units/5"
         np.testing.assert_allclose(node_matrix(second, path), viewer.transform(path), atol=1e-6)
         second.close()
+
+
+# ------------------------------------------- config frames: the page computes the scene
+
+
+def node_matrices(page, paths) -> np.ndarray:
+    """The matrices (N, 4, 4) of the scene-tree nodes ``paths``, as meshcat holds them
+    (``scene_tree.find(...).object.matrix``, recomposed from its position, quaternion and
+    scale as three.js draws it)."""
+    flat = page.evaluate(
+        """(paths) => paths.map(p => {
+            const node = viewer.scene_tree.find(p.split("/").filter(x => x.length));
+            node.object.updateMatrix();
+            return Array.from(node.object.matrix.elements);
+        })""",
+        list(paths),
+    )
+    return np.array(flat).reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major in three.js
+
+
+def assert_float32_close(page_m: np.ndarray, python_m: np.ndarray, what: str) -> None:
+    """Equal within float32 rounding: 2⁻²³ of each entry, at least of 1 (a rotation's)."""
+    err = np.abs(page_m - python_m)
+    tol = 2.0**-23 * np.maximum(1.0, np.abs(python_m))
+    bad = ~(err <= tol) & ~(np.isnan(page_m) & np.isnan(python_m))
+    if bad.any():
+        node, i, j = np.argwhere(bad)[0]
+        raise AssertionError(
+            f"{what}: {bad.sum()} entries differ beyond float32 rounding; first, node "
+            f"{node} [{i}, {j}]: page {page_m[node, i, j]!r}, Python {python_m[node, i, j]!r}"
+        )
+
+
+def spread_of_configs(seed: int = 12):
+    """Shapes for the page to draw: θ = 0, θ around the series thresholds of sinc (its
+    argument crosses 1e-4 at θ = 2e-4·n/j in the page's n-link frames and 4e-3 = 4e-4·n in
+    Python's 2n-link ones), large θ, φ all around and beyond ±π, with every kind of ghost."""
+    rng = np.random.default_rng(seed)
+    n = G.n_links
+    thresholds = [2e-4, 2e-3, 4e-3, 4e-4 * n]
+    near = [t * (1 + e) for t in thresholds for e in (-1e-9, 0.0, 1e-9)]
+    thetas = [0.0, 1e-300, 1e-12, 1e-8, 1e-5, 1e-4, *near, 0.01, 0.3, 1.2, 2.0, 2.9, 3.1]
+    thetas += list(rng.uniform(0, 2.5, 10))
+    phis = [*np.linspace(-np.pi, np.pi, 9), 7.0, -20.0, 1e3, *rng.uniform(-4, 4, 8)]
+    kinds = ["none", "shape", "tip"]
+    out = []
+    for i, theta in enumerate(thetas):
+        phi = phis[i % len(phis)]
+        L = rng.uniform(0.11, 0.17)
+        kind = kinds[i % 3]
+        ghost = {
+            "none": None,
+            "shape": kinematics.Config(rng.uniform(0.11, 0.17), -phi, thetas[-i - 1]),
+            "tip": rng.uniform(-0.05, 0.05, 3) + np.array([0, 0, 0.15]),
+        }[kind]
+        out.append((kinematics.Config(L, phi, theta), ghost))
+    return out
+
+
+def draw_and_compare(page, viewer, cfg, ghost, what: str) -> None:
+    """Update the viewer, wait until the page applied that frame, and compare every node."""
+    n = page.evaluate("origami.frames")
+    viewer.update(cfg, ghost)
+    wait_frames(page, n)
+    assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, what)
+
+
+def test_the_page_computes_the_transforms_python_computes(page):
+    """For a spread of shapes and ghosts, and a trail that moves, stands still, creeps by
+    less than its step and is cleared, the page's nodes are the Python scene's transforms
+    to float32 rounding, although only the configuration went to the page."""
+    sent = []
+    with ManipulatorViewer() as viewer:
+        send = viewer._server.send_frame
+        viewer._server.send_frame = lambda data: (sent.append(data), send(data))
+        page.goto(viewer.url)
+        wait_frames(page, 0)
+        for k, (cfg, ghost) in enumerate(spread_of_configs()):
+            draw_and_compare(page, viewer, cfg, ghost, f"shape {k}: {cfg}, ghost {ghost}")
+        # A trail: a move of several tips ≥ trail_step apart, ...
+        viewer.clear_trail()
+        for k in range(12):
+            cfg = kinematics.Config(0.15, 0.4 * k, 0.05 * k)
+            draw_and_compare(page, viewer, cfg, None, f"trail move {k}")
+        assert len(viewer._trail.points) == 13  # and the tip of the clear
+        # ... a tube creeping by less than the step (new frames, no new tip in the trail),
+        for k in range(3):
+            cfg = kinematics.Config(0.15 + 1e-5 * (k + 1), 0.4 * 11, 0.05 * 11)
+            draw_and_compare(page, viewer, cfg, None, f"creep {k}")
+        assert len(viewer._trail.points) == 13
+        # ... a still tube (the same frame, not sent again: the page keeps its scene),
+        n_sent = len(sent)
+        viewer.update(cfg)
+        assert len(sent) == n_sent + 1 and sent[-1] == sent[-2]  # the server drops it
+        assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, "still")
+        # ... more than trail_length tips, and a clear.
+        for k in range(viewer.scene.style.trail_length + 5):
+            cfg = kinematics.Config(0.16, -0.2 * k, 1.0 + 0.01 * k)
+            draw_and_compare(page, viewer, cfg, kinematics.Config(0.15, 0.1 * k, 0.9), "long")
+        viewer.clear_trail()
+        wait_frames(page, page.evaluate("origami.frames") - 1)
+        page.wait_for_function(f"origami.scene.epoch === {viewer._trail_epoch}")
+        assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, "clear")
+    assert all(len(m) in (40, 64) for m in sent)
+
+
+def test_a_bad_config_frame_is_ignored_with_a_warning(browser):
+    page = browser.new_page()
+    errors, warnings = [], []
+    page.on("pageerror", lambda err: errors.append(str(err)))
+    page.on("console", lambda m: warnings.append(m.text) if m.type == "warning" else None)
+    try:
+        with ManipulatorViewer() as viewer:
+            page.goto(viewer.url)
+            wait_frames(page, 0)
+            viewer.update(BENT, ghost=kinematics.Config(0.16, 1.0, 0.6))
+            wait_frames(page, page.evaluate("origami.frames") - 1)
+            page.wait_for_function("origami.frames >= 2")
+            good = node_matrices(page, viewer.scene.paths)
+            cfg, shape = list(BENT), [0.16, 1.0, 0.6]
+            bad = {
+                "bytes, expected 40": pack_config(cfg)[:-8],
+                "bytes, expected 64": pack_config(cfg, "shape", shape) + b"\0" * 8,
+                "shorter than the header": b"OLC1\0\0",
+                "ghost kind 7": pack_config(cfg)[:4] + b"\x07" + pack_config(cfg)[5:],
+                "the estimate's L = NaN": pack_config([np.nan, 0.1, 0.2]),
+                "the estimate's θ = -0.1": pack_config([0.16, 0.1, -0.1]),
+                "the estimate's φ = Infinity": pack_config([0.16, np.inf, 0.1]),
+                "the ghost's θ = NaN": pack_config(cfg, "shape", [0.16, 0.1, np.nan]),
+            }
+            for why, data in bad.items():
+                n_warned = len(warnings)
+                viewer._server.send_frame(data)
+                deadline = time.monotonic() + 10
+                while len(warnings) == n_warned and time.monotonic() < deadline:
+                    page.wait_for_timeout(20)
+                assert warnings[n_warned:] and why in warnings[-1], (why, warnings[n_warned:])
+                assert "config frame ignored" in warnings[-1]
+                np.testing.assert_array_equal(node_matrices(page, viewer.scene.paths), good)
+            # the scene is not broken: the next good frame draws as before
+            n = page.evaluate("origami.frames")
+            viewer.update(kinematics.Config(0.15, -2.0, 0.9))
+            wait_frames(page, n)
+            assert_float32_close(
+                node_matrices(page, viewer.scene.paths), viewer.transforms, "after"
+            )
+        assert not errors, f"JavaScript errors in the page: {errors}"
+    finally:
+        page.close()
 
 
 def free_port() -> int:

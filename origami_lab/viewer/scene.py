@@ -712,8 +712,10 @@ def _scalar_config(cfg, what: str) -> kinematics.Config:
         raise ValueError(f"{what} must be a Config of scalars (one shape), got {cfg!r}") from err
     if len(values) != 3 or not 0 < values[0] < np.inf:
         raise ValueError(f"{what} must be a Config with L > 0 m, got {cfg!r}")
-    if not (np.isfinite(values[1]) and 0 <= values[2] < np.inf):
-        raise ValueError(f"{what} must be a Config with φ finite and θ ≥ 0 rad, got {cfg!r}")
+    if not np.isfinite(values[1]):
+        raise ValueError(f"{what} must be a Config with a finite φ [rad], got {cfg!r}")
+    if not 0 <= values[2] < np.inf:
+        raise ValueError(f"{what} must be a Config with θ ≥ 0 rad, finite, got {cfg!r}")
     return kinematics.Config(*values)
 
 
