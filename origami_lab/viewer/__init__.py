@@ -18,8 +18,9 @@ Any page the student visits could dial the loopback websocket, so the server ref
 foreign Origin, a DNS-rebound Host, and a websocket without the random key that only its
 own page carries (see :mod:`origami_lab.viewer.server` and :mod:`origami_lab.loopback`).
 
-After the first frame only transforms travel: one websocket message per update carries
-the 4×4 of every moving node (see :mod:`origami_lab.viewer.page`).
+After the first frame only the shape travels: one websocket message per update, 64 bytes
+at most, carries the configuration and the ghost, and the page computes the 4×4 of every
+moving node itself (a stack of modules sends those 4×4s; see :mod:`origami_lab.viewer.page`).
 """
 
 from origami_lab.viewer.export import export_html

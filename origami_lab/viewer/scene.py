@@ -3,9 +3,11 @@
 Everything here is pure computation, with no network: :class:`ManipulatorScene` lists the
 meshcat commands that build the scene (meshes, materials, colours, the camera) and turns a
 configuration into one ``(N, 4, 4)`` array of transforms for its N moving nodes, in the
-fixed order of :attr:`ManipulatorScene.paths`. The live server
-(:mod:`origami_lab.viewer.server`) and the HTML export (:mod:`origami_lab.viewer.export`)
-both send exactly these.
+fixed order of :attr:`ManipulatorScene.paths`. The HTML export
+(:mod:`origami_lab.viewer.export`) records exactly these. The live viewer sends only the
+configuration (a config frame): the page computes the same transforms in ``scene.js``, from
+the fixed parameters of :meth:`ManipulatorScene.page_layout`, and
+``tests/test_viewer_browser.py`` holds the two to float32 rounding.
 
 What moves, and how (n links, see :func:`origami_lab.kinematics.backbone`):
 
