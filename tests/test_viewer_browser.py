@@ -229,6 +229,7 @@ def spread_of_configs(seed: int = 12):
             "tip": rng.uniform(-0.05, 0.05, 3) + np.array([0, 0, 0.15]),
         }[kind]
         out.append((kinematics.Config(L, phi, theta), ghost))
+    out.append((kinematics.Config(0.15, 1.0, 0.5), np.array([0.01, np.nan, 0.15])))  # occluded
     return out
 
 
@@ -238,6 +239,12 @@ def draw_and_compare(page, viewer, cfg, ghost, what: str) -> None:
     viewer.update(cfg, ghost)
     wait_frames(page, n)
     assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, what)
+
+
+def clear_and_wait(page, viewer) -> None:
+    """Clear the viewer's trail and wait until the page has applied that frame."""
+    viewer.clear_trail()
+    page.wait_for_function(f"origami.scene.epoch === {viewer._trail_epoch}")
 
 
 def test_the_page_computes_the_transforms_python_computes(page):
@@ -253,7 +260,7 @@ def test_the_page_computes_the_transforms_python_computes(page):
         for k, (cfg, ghost) in enumerate(spread_of_configs()):
             draw_and_compare(page, viewer, cfg, ghost, f"shape {k}: {cfg}, ghost {ghost}")
         # A trail: a move of several tips ≥ trail_step apart, ...
-        viewer.clear_trail()
+        clear_and_wait(page, viewer)
         for k in range(12):
             cfg = kinematics.Config(0.15, 0.4 * k, 0.05 * k)
             draw_and_compare(page, viewer, cfg, None, f"trail move {k}")
@@ -272,9 +279,7 @@ def test_the_page_computes_the_transforms_python_computes(page):
         for k in range(viewer.scene.style.trail_length + 5):
             cfg = kinematics.Config(0.16, -0.2 * k, 1.0 + 0.01 * k)
             draw_and_compare(page, viewer, cfg, kinematics.Config(0.15, 0.1 * k, 0.9), "long")
-        viewer.clear_trail()
-        wait_frames(page, page.evaluate("origami.frames") - 1)
-        page.wait_for_function(f"origami.scene.epoch === {viewer._trail_epoch}")
+        clear_and_wait(page, viewer)
         assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, "clear")
     assert all(len(m) in (40, 64) for m in sent)
 
@@ -289,8 +294,7 @@ def test_a_bad_config_frame_is_ignored_with_a_warning(browser):
             page.goto(viewer.url)
             wait_frames(page, 0)
             viewer.update(BENT, ghost=kinematics.Config(0.16, 1.0, 0.6))
-            wait_frames(page, page.evaluate("origami.frames") - 1)
-            page.wait_for_function("origami.frames >= 2")
+            page.wait_for_function("origami.frames >= 2")  # the replayed frame, then this one
             good = node_matrices(page, viewer.scene.paths)
             cfg, shape = list(BENT), [0.16, 1.0, 0.6]
             bad = {
