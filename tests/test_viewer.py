@@ -640,13 +640,13 @@ def test_config_frame_round_trip_holds_every_bit_and_says_what_it_needs():
     got = unpack_config(pack_config(cfg, "tip", tip))
     assert got["kind"] == "tip" and np.array_equal(got["ghost"], tip, equal_nan=True)
     assert len(pack_config(cfg, "shape", cfg)) == 64
-    with pytest.raises(ValueError, match="6 and one of kind shape or tip; got 3 numbers"):
+    with pytest.raises(ValueError, match=r"6 numbers with a ghost of kind shape, .*got 3 \+ 0"):
         pack_config(cfg, "shape")
     with pytest.raises(ValueError, match="kind 'ghost'"):
         pack_config(cfg, "ghost", cfg)
     with pytest.raises(ValueError, match="not a config frame"):
         unpack_config(pack_frame(np.eye(4)[None]))
-    with pytest.raises(ValueError, match="ghost kind 0 holds 4 numbers"):
+    with pytest.raises(ValueError, match=r"1 module\(s\) and ghost kind 0 holds 4 numbers"):
         unpack_config(pack_config(cfg) + bytes(8))
 
 
@@ -699,7 +699,8 @@ def test_a_tip_ghost_is_copied_and_bad_shapes_are_refused_at_the_update(viewer):
 
 def test_the_layout_gives_the_page_the_scenes_fixed_parameters(scene):
     layout = scene.page_layout()
-    assert layout["n_links"] == G.n_links and layout["pitch"] == scene.pitch
+    assert layout["modules"] == [G.n_links] and layout["pitch"] == scene.pitch
+    assert layout["tendon_module"] == [0, 0, 0] and layout["plate_thickness"] == 0
     np.testing.assert_array_equal(layout["holes"], G.tendon_holes)
     m = scene.transforms(BENT)
     assert layout["tip_radius"] == m[scene.paths.index("/origami/tip"), 0, 0]
@@ -715,7 +716,7 @@ def test_the_layout_gives_the_page_the_scenes_fixed_parameters(scene):
     assert json.loads(json.dumps(layout)) == layout  # JSON keeps every float
 
 
-def test_a_stack_viewer_still_sends_its_transforms():
+def test_a_stack_viewer_sends_config_frames_of_every_module():
     from origami_lab.geometry import StackGeometry
     from origami_lab.viewer.stack import StackViewer
 
@@ -723,7 +724,15 @@ def test_a_stack_viewer_still_sends_its_transforms():
         sent = []
         v._server.send_frame = sent.append
         cfg = kinematics.Config(np.array([0.15, 0.16]), np.array([0.3, -1.0]), np.array([0.4, 0.2]))
-        v.update(cfg)
-        assert v.scene.page_layout() is None and sent[-1].startswith(FRAME_MAGIC)
-        np.testing.assert_allclose(unpack_frame(sent[-1]), v.transforms, atol=1e-6)
-        assert v.config.L.shape == (2,)
+        v.update(cfg, ghost=cfg._replace(theta=np.array([0.1, 0.5])))
+        layout = v.scene.page_layout()
+        assert layout["modules"] == [5, 5] and layout["tendon_module"] == [0, 0, 0, 1, 1, 1]
+        assert layout["slices"]["plates"] == [len(v.scene.paths) - 1, len(v.scene.paths)]
+        got = unpack_config(sent[-1], n_modules=2)
+        assert got["cfg"].tolist() == [0.15, 0.3, 0.4, 0.16, -1.0, 0.2]  # module after module
+        assert got["kind"] == "shape" and got["ghost"].tolist() == [0.15, 0.3, 0.1, 0.16, -1.0, 0.5]
+        assert len(sent[-1]) == 16 + 8 * 12 and v.config.L.shape == (2,)
+        with pytest.raises(ValueError, match=r"of 1 module\(s\) and ghost kind 1 holds 12"):
+            unpack_config(sent[-1])
+        with pytest.raises(ValueError, match="needs 6 numbers of the shape"):
+            pack_config([0.15, 0.3, 0.4], n_modules=2)

@@ -12,13 +12,14 @@ from __future__ import annotations
 import io
 import socket
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from conftest import jupyter_server_process, record_mock_take, require, require_tool
 
 from origami_lab import kinematics, loopback
-from origami_lab.geometry import ManipulatorGeometry
+from origami_lab.geometry import ManipulatorGeometry, StackGeometry
 from origami_lab.viewer import ManipulatorViewer, ViewerServer, export_html
 from origami_lab.viewer.headless import CHROMIUM_ARGS
 from origami_lab.viewer.live import frame_html
@@ -282,6 +283,47 @@ def test_the_page_computes_the_transforms_python_computes(page):
         clear_and_wait(page, viewer)
         assert_float32_close(node_matrices(page, viewer.scene.paths), viewer.transforms, "clear")
     assert all(len(m) in (40, 64) for m in sent)
+
+
+@pytest.mark.parametrize(
+    "stack",
+    [
+        StackGeometry.uniform(2),  # thin plates (0): drawn straddling the joint
+        StackGeometry(  # modules of 4, 6 and 10 links, the middle one's tendons further out
+            tuple(
+                replace(mod, **kw)
+                for mod, kw in zip(
+                    StackGeometry.uniform(3).modules,
+                    [{"n_links": 4}, {"n_links": 6, "d": 0.02}, {}],
+                    strict=True,
+                )
+            ),
+            plate_thickness=0.004,
+        ),
+    ],
+    ids=["two modules, thin plate", "three modules, thick plates"],
+)
+def test_the_page_computes_a_stacks_transforms_as_python_does(page, stack):
+    """A stack's config frame holds every module's L, φ, θ: the page composes the modules
+    (and the plates) as StackScene does, tendons folded to nothing above their module."""
+    from origami_lab.viewer.stack import StackViewer
+
+    rng = np.random.default_rng(7)
+    m = stack.n_modules
+    with StackViewer(stack) as viewer:
+        page.goto(viewer.url)
+        wait_frames(page, 0)
+        assert page.evaluate("origami.scene.nModules") == m
+        for k in range(12):
+            theta = rng.uniform(0, 2.0, m)
+            theta[k % m] = [0.0, 1e-9, 2e-4, 3.0][k % 4]  # straight, nearly, at sinc's series
+            cfg = kinematics.Config(rng.uniform(0.11, 0.17, m), rng.uniform(-7, 7, m), theta)
+            ghost = [
+                None,
+                kinematics.Config(cfg.L[::-1], -cfg.phi, theta[::-1]),
+                rng.uniform(-0.1, 0.1, 3) + np.array([0, 0, 0.3]),
+            ][k % 3]
+            draw_and_compare(page, viewer, cfg, ghost, f"stack shape {k}: {cfg}, ghost {ghost}")
 
 
 def test_a_bad_config_frame_is_ignored_with_a_warning(browser):

@@ -20,7 +20,7 @@ own page carries (see :mod:`origami_lab.viewer.server` and :mod:`origami_lab.loo
 
 After the first frame only the shape travels: one websocket message per update, 64 bytes
 at most, carries the configuration and the ghost, and the page computes the 4×4 of every
-moving node itself (a stack of modules sends those 4×4s; see :mod:`origami_lab.viewer.page`).
+moving node itself (see :mod:`origami_lab.viewer.page`; the HTML export records the 4×4s).
 """
 
 from origami_lab.viewer.export import export_html

@@ -198,7 +198,7 @@ class ManipulatorViewer:
     one small message, never geometry: a config frame (the configuration and the ghost,
     64 bytes at most), from which the page computes the transforms of every moving part
     itself (:func:`~origami_lab.viewer.page.pack_config`). A scene the page cannot compute
-    (:meth:`ManipulatorScene.page_layout` None, a stack's) sends the transforms instead.
+    (:meth:`ManipulatorScene.page_layout` None) sends the transforms instead.
     :attr:`transforms` computes them in Python too, when asked.
 
     Parameters
@@ -338,13 +338,14 @@ class ManipulatorViewer:
         if self._page_layout is None:
             self._server.send_frame(pack_frame(self.transforms))
             return
-        ghost = () if drawn.ghost is None else tuple(float(x) for x in drawn.ghost)
+        ghost = () if drawn.ghost is None else _module_major(drawn.ghost)
         frame = pack_config(
-            drawn.cfg,
+            _module_major(drawn.cfg),
             kind,
             ghost,
             trail_epoch=self._trail_epoch,
             trail_pushes=self._trail.n_pushed,
+            n_modules=len(self._page_layout["modules"]),
         )
         self._server.send_frame(frame)
 
@@ -413,6 +414,11 @@ class ManipulatorViewer:
 
     def __repr__(self) -> str:
         return f"<ManipulatorViewer at {self.url} ({self.n_clients} browser(s))>"
+
+
+def _module_major(x) -> tuple[float, ...]:
+    """A Config's L, φ, θ module after module (one module: its three floats), or a tip."""
+    return tuple(np.asarray(np.stack(x, axis=-1), dtype=float).ravel().tolist())
 
 
 @dataclass(eq=False)

@@ -10,12 +10,13 @@ One update of the whole scene is one websocket message, a frame of one of two ki
 nodes are those of the layout (the moving nodes' paths, :func:`layout_message`), in order:
 
 * a **config frame** (:func:`pack_config`, ``CONFIG_MAGIC``): the configuration and the
-  ghost, 40 or 64 bytes, from which the page computes every transform itself
-  (``scene.js``, the same numbers as :meth:`ManipulatorScene.frame
-  <origami_lab.viewer.scene.ManipulatorScene.frame>` and ``put_trail``) with the scene's
-  fixed parameters, sent once in the layout. The live view of one module sends these.
+  ghost, 40 or 64 bytes for one module, from which the page computes every transform
+  itself (``scene.js``, the same numbers as :meth:`ManipulatorScene.transforms
+  <origami_lab.viewer.scene.ManipulatorScene.transforms>`, or a stack's) with the scene's
+  fixed parameters, sent once in the layout. The live viewers send these.
 * a **frame of transforms** (:func:`pack_frame`, ``FRAME_MAGIC``): a uint32 count N, then
-  N column-major float32 4×4 matrices. A stack of modules and the HTML export send these.
+  N column-major float32 4×4 matrices. The HTML export plays these (and a live scene
+  whose :meth:`~origami_lab.viewer.scene.ManipulatorScene.page_layout` is None).
 """
 
 from __future__ import annotations
@@ -159,34 +160,49 @@ def unpack_frame(data: bytes) -> np.ndarray:
 
 
 def pack_config(
-    cfg, kind: str = "none", ghost=(), *, trail_epoch: int = 0, trail_pushes: int = 0
+    cfg,
+    kind: str = "none",
+    ghost=(),
+    *,
+    trail_epoch: int = 0,
+    trail_pushes: int = 0,
+    n_modules: int = 1,
 ) -> bytes:
     """One config frame: the shape to draw, and the ghost, for the page to compute.
 
     Parameters
     ----------
-    cfg : sequence of 3 floats
-        L [m], φ [rad], θ [rad] of the estimate (checked by the caller).
+    cfg : sequence of 3·n_modules floats
+        L [m], φ [rad], θ [rad] of the estimate, module after module from the base
+        (checked by the caller).
     kind : {"none", "shape", "tip"}
         The ghost's kind (:func:`~origami_lab.viewer.scene.ghost_kind`).
-    ghost : sequence of 3 floats, or empty for no ghost
-        The ghost's L [m], φ, θ [rad] (shape) or its x, y, z [m] (tip).
+    ghost : sequence of floats, or empty for no ghost
+        The ghost's L [m], φ, θ [rad] of each module (shape) or its x, y, z [m] (tip).
     trail_epoch, trail_pushes : int
         How many times the trail was cleared, and how many tips it took since (the page
         keeps its own tip as the trail's newest whenever ``trail_pushes`` moves on, and
         starts a new trail whenever ``trail_epoch`` does). Kept modulo 2³².
 
+    n_modules : int
+        Modules of the stack (1: one module).
+
     Returns
     -------
     bytes
         ``CONFIG_MAGIC``, the ghost's kind (uint8), 3 zero bytes, the two counts (uint32),
-        then the numbers as little-endian float64: 40 bytes, or 64 with a ghost.
+        then the numbers as little-endian float64: one module's are 40 bytes, or 64 with
+        a ghost.
     """
     values = (*cfg, *ghost)
-    if kind not in GHOST_KINDS or len(values) != (3 if kind == "none" else 6):
+    m = n_modules
+    sizes = {"none": 3 * m, "shape": 6 * m, "tip": 3 * m + 3}
+    if kind not in sizes or len(cfg) != 3 * m or len(values) != sizes[kind]:
         raise ValueError(
-            f"a config frame needs 3 numbers and a ghost of kind none, or 6 and one of kind "
-            f"shape or tip; got {len(values)} numbers and kind {kind!r}"
+            f"a config frame of {m} module(s) needs {3 * m} numbers of the shape and a ghost "
+            f"of kind none, or {sizes['shape']} numbers with a ghost of kind shape, or "
+            f"{sizes['tip']} with one of kind tip; got {len(cfg)} + {len(ghost)} numbers "
+            f"and kind {kind!r}"
         )
     head = _CONFIG_HEADER.pack(
         CONFIG_MAGIC, GHOST_KINDS.index(kind), trail_epoch % 2**32, trail_pushes % 2**32
@@ -194,19 +210,22 @@ def pack_config(
     return head + struct.pack(f"<{len(values)}d", *values)
 
 
-def unpack_config(data: bytes) -> dict:
-    """The contents of a config frame: ``cfg`` (3,), ``kind``, ``ghost`` (3,) or None,
+def unpack_config(data: bytes, n_modules: int = 1) -> dict:
+    """The contents of a config frame: ``cfg`` (3·n_modules,), ``kind``, ``ghost`` or None,
     ``trail_epoch``, ``trail_pushes``."""
     if data[:4] != CONFIG_MAGIC:
         raise ValueError(f"not a config frame: starts with {data[:4]!r}, not {CONFIG_MAGIC!r}")
     _, kind, epoch, pushes = _CONFIG_HEADER.unpack_from(data)
     values = np.frombuffer(data, dtype="<f8", offset=_CONFIG_HEADER.size)
-    if kind >= len(GHOST_KINDS) or len(values) != (3 if kind == 0 else 6):
-        raise ValueError(f"config frame of ghost kind {kind} holds {len(values)} numbers")
+    m = n_modules
+    if kind >= len(GHOST_KINDS) or len(values) != (3 * m, 6 * m, 3 * m + 3)[kind]:
+        raise ValueError(
+            f"config frame of {m} module(s) and ghost kind {kind} holds {len(values)} numbers"
+        )
     return {
-        "cfg": values[:3],
+        "cfg": values[: 3 * m],
         "kind": GHOST_KINDS[kind],
-        "ghost": values[3:] if kind else None,
+        "ghost": values[3 * m :] if kind else None,
         "trail_epoch": epoch,
         "trail_pushes": pushes,
     }

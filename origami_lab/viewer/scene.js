@@ -1,12 +1,14 @@
 // The manipulator's moving parts, computed in the page from its configuration.
 //
-// The kernel sends a "config frame" of a few numbers: the estimate's L, φ, θ and the ghost
-// (see origami_lab/viewer/page.py, pack_config). This file turns it into one 4×4 transform
-// per moving node, the same ones that ManipulatorScene.frame and put_trail compute in
-// Python (origami_lab/viewer/scene.py), in the order of the layout's paths.
+// The kernel sends a "config frame" of a few numbers: the estimate's L, φ, θ (one triple
+// per module of a stack) and the ghost (see origami_lab/viewer/page.py, pack_config).
+// This file turns it into one 4×4 transform per moving node, the same ones that
+// ManipulatorScene.frame and put_trail (origami_lab/viewer/scene.py) or
+// StackScene.transforms (stack.py) compute in Python, in the order of the layout's paths.
 //
 // The model is the paper's eq. (2): n rigid links of length L/n; link j points at
 // (2j − 1)θ/(2n) from z, tilted toward φ; frame j, at the end of link j, is turned by jθ/n.
+// In a stack, module k starts on the plate on top of module k − 1.
 // (Eq. (3), tendon lengths → L, φ, θ, stays in the kernel: the page gets L, φ, θ.)
 //
 // A transform here is {axes: [X, Y, Z], origin}: its three columns (scale included) and
@@ -76,6 +78,19 @@ const OrigamiScene = (() => {
     return { axes: [...basis(u), u.map(c => c * stretch)], origin: p0 };
   }
 
+  // Transform a after transform b (the 4×4 product a·b): b's columns turned by a, b's
+  // origin carried by a. (a is rigid here: a module's base; b may stretch.)
+  function compose(a, b) {
+    const turn = v => [0, 1, 2].map(i => a.axes[0][i] * v[0] + a.axes[1][i] * v[1] + a.axes[2][i] * v[2]);
+    const o = turn(b.origin).map((c, i) => c + a.origin[i]);
+    return { axes: b.axes.map(turn), origin: o };
+  }
+
+  // A move by z along the local z axis (a plate's thickness).
+  function lift(z) {
+    return { axes: IDENTITY.axes, origin: [0, 0, z] };
+  }
+
   // A sphere of radius r (drawn as a unit sphere) at p.
   function ball(p, r) {
     return { axes: [[r, 0, 0], [0, r, 0], [0, 0, r]], origin: p };
@@ -95,36 +110,68 @@ const OrigamiScene = (() => {
     return null;
   }
 
-  // Read a config frame (an ArrayBuffer): bytes 0–3 "OLC1", byte 4 the ghost's kind
-  // (0 none, 1 shape, 2 tip), bytes 8–11 the trail's epoch (uint32, one more at each
-  // clear_trail), 12–15 the kernel's count of tips pushed onto the trail since then, then
-  // little-endian float64s: L [m], φ, θ [rad], and for a ghost its L, φ, θ (shape) or
-  // x, y, z [m] (tip). Returns {kind, cfg, ghost, epoch, pushes}, or a string that says
+  // Read a config frame (an ArrayBuffer) of a stack of m modules (1: one module):
+  // bytes 0–3 "OLC1", byte 4 the ghost's kind (0 none, 1 shape, 2 tip), bytes 8–11 the
+  // trail's epoch (uint32, one more at each clear_trail), 12–15 the kernel's count of tips
+  // pushed onto the trail since then, then little-endian float64s: L [m], φ, θ [rad] of
+  // each module, base first, and for a ghost its L, φ, θ of each module (shape) or its
+  // x, y, z [m] (tip). Returns {kind, cfgs, ghost, epoch, pushes}, or a string that says
   // what is wrong with the message.
-  function parse(buffer) {
+  function parse(buffer, m = 1) {
     const view = new DataView(buffer);
     if (view.byteLength < HEADER) return `${view.byteLength} bytes, shorter than the header`;
     const kind = KINDS[view.getUint8(4)];
     if (kind === undefined) return `ghost kind ${view.getUint8(4)}, expected 0, 1 or 2`;
-    const size = HEADER + 8 * (kind === "none" ? 3 : 6);
-    if (view.byteLength !== size) {
-      return `${view.byteLength} bytes, expected ${size} for a ghost "${kind}"`;
+    const count = { none: 3 * m, shape: 6 * m, tip: 3 * m + 3 }[kind];
+    if (view.byteLength !== HEADER + 8 * count) {
+      return `${view.byteLength} bytes, expected ${HEADER + 8 * count} for a ghost "${kind}"`;
     }
     const f = k => view.getFloat64(HEADER + 8 * k, true);
-    const cfg = { L: f(0), phi: f(1), theta: f(2) };
+    const triples = first => [...Array(m).keys()].map(k => {
+      const i = first + 3 * k;
+      return { L: f(i), phi: f(i + 1), theta: f(i + 2) };
+    });
+    const cfgs = triples(0);
     let ghost = null;
-    if (kind === "shape") ghost = { L: f(3), phi: f(4), theta: f(5) };
-    if (kind === "tip") ghost = [f(3), f(4), f(5)]; // may be NaN: a marker out of sight
-    const bad = badConfig(cfg);
-    if (bad) return `the estimate's ${bad}`;
-    const badGhost = kind === "shape" ? badConfig(ghost) : null;
-    if (badGhost) return `the ghost's ${badGhost}`;
-    return { kind, cfg, ghost, epoch: view.getUint32(8, true), pushes: view.getUint32(12, true) };
+    if (kind === "shape") ghost = triples(3 * m);
+    if (kind === "tip") ghost = [f(3 * m), f(3 * m + 1), f(3 * m + 2)]; // NaN: out of sight
+    for (const [who, shape] of [["estimate", cfgs], ["ghost", kind === "shape" ? ghost : []]]) {
+      for (let k = 0; k < shape.length; k++) {
+        const bad = badConfig(shape[k]);
+        if (bad) return `the ${who}'s ${m > 1 ? `module ${k + 1}: ` : ""}${bad}`;
+      }
+    }
+    return { kind, cfgs, ghost, epoch: view.getUint32(8, true), pushes: view.getUint32(12, true) };
   }
 
-  // One module's scene, from the layout's "scene" entry (ManipulatorScene.page_layout):
-  // n_links, pitch [m], holes [[x, y], …] [m], tip_radius and ghost_tip_radius [m],
-  // trail_radii [m] (newest first), and slices {group: [first, end)} of the nodes.
+  // The whole backbone of a stack, base first (kinematics.stack_backbone): module k's
+  // frames of eq. (2) carried by the top of module k − 1 and the plate on it. With them,
+  // each module's units (from ring j − 1, along link j, folds stretched from pitch to L/n)
+  // and each module's top (kinematics.stack_frames; tops[0] is the base).
+  function stackBackbone(cfgs, S) {
+    const frames = [IDENTITY], units = [], tops = [IDENTITY];
+    cfgs.forEach((cfg, k) => {
+      const n = S.modules[k];
+      const base = k === 0 ? IDENTITY : compose(tops[k], lift(S.plate_thickness));
+      for (let j = 1; j <= n; j++) {
+        const [X, Y, Z] = tilt(cfg.phi, ((2 * j - 1) * cfg.theta) / (2 * n));
+        const stretch = cfg.L / n / S.pitch;
+        const unit = { axes: [X, Y, Z.map(c => c * stretch)], origin: backboneFrame(cfg, n, j - 1).origin };
+        units.push(k === 0 ? unit : compose(base, unit));
+        const frame = backboneFrame(cfg, n, j);
+        frames.push(k === 0 ? frame : compose(base, frame));
+      }
+      tops.push(k === 0 ? backboneFrame(cfg, n, n) : compose(base, backboneFrame(cfg, n, n)));
+    });
+    return { frames, units, tops };
+  }
+
+  // A module's or a stack's scene, from the layout's "scene" entry
+  // (ManipulatorScene.page_layout): modules (links per module, base first), pitch [m],
+  // plate_thickness and plate_lift [m] (the plate between modules, and where it is drawn
+  // from a module's top), a tendon's holes [[x, y], …] [m] and tendon_module (the module it
+  // ends on), tip_radius and ghost_tip_radius [m], trail_radii [m] (newest first), and the
+  // slices {group: [first, end)} of the nodes.
   class Scene {
     constructor(layout, nNodes) {
       this.layout = layout;
@@ -134,31 +181,31 @@ const OrigamiScene = (() => {
       this.pushes = null;
     }
 
+    get nModules() {
+      return this.layout.modules.length;
+    }
+
     // The transforms of every node (16·N numbers) for a parsed config frame.
     frame(msg) {
-      const S = this.layout, n = S.n_links, cfg = msg.cfg;
-      const out = new Float64Array(16 * this.nNodes);
+      const S = this.layout, out = new Float64Array(16 * this.nNodes);
       const row = (group, k) => S.slices[group][0] + k;
-      const frames = [];
-      for (let j = 0; j <= n; j++) frames.push(backboneFrame(cfg, n, j));
+      const { frames, units, tops } = stackBackbone(msg.cfgs, S);
+      const n = frames.length - 1; // links in all
       const tip = frames[n].origin;
-      for (let j = 1; j <= n; j++) {
-        // unit j: from ring j − 1, along link j, its folds stretched from pitch to L/n
-        const [X, Y, Z] = tilt(cfg.phi, ((2 * j - 1) * cfg.theta) / (2 * n));
-        const stretch = cfg.L / n / S.pitch;
-        put(out, row("units", j - 1), {
-          axes: [X, Y, Z.map(c => c * stretch)],
-          origin: frames[j - 1].origin,
-        });
-        put(out, row("rings", j - 1), frames[j]); // ring j rides frame j
-      }
-      // tendon t: a straight segment between its holes in consecutive rings
+      units.forEach((unit, j) => put(out, row("units", j), unit));
+      for (let j = 1; j <= n; j++) put(out, row("rings", j - 1), frames[j]); // ring j: frame j
+      // tendon t: a straight segment between its holes in consecutive rings, up to the top
+      // of its own module; above it, folded to nothing at its end
       S.holes.forEach(([x, y], t) => {
-        for (let j = 1; j <= n; j++) {
-          const seg = segment(place(frames[j - 1], x, y), place(frames[j], x, y));
-          put(out, row("tendons", t * n + j - 1), seg);
-        }
+        const end = S.modules.slice(0, S.tendon_module[t] + 1).reduce((a, b) => a + b, 0);
+        const hole = j => place(frames[Math.min(j, end)], x, y);
+        for (let j = 1; j <= n; j++) put(out, row("tendons", t * n + j - 1), segment(hole(j - 1), hole(j)));
       });
+      if (S.slices.plates) {
+        for (let k = 1; k < this.nModules; k++) {
+          put(out, row("plates", k - 1), compose(tops[k], lift(S.plate_lift)));
+        }
+      }
       put(out, row("tip", 0), ball(tip, S.tip_radius));
       this.putGhost(out, msg, tip, row);
       this.putTrail(out, msg, tip, row);
@@ -168,15 +215,14 @@ const OrigamiScene = (() => {
     // The ghost: a second backbone (its links and rings) and its tip, or a point; hidden
     // links and rings keep the identity, a hidden tip sits on the estimate's.
     putGhost(out, msg, tip, row) {
-      const n = this.layout.n_links;
+      const n = this.layout.modules.reduce((a, b) => a + b, 0);
       let ghostTip = msg.kind === "tip" ? msg.ghost : tip;
       for (let j = 1; j <= n; j++) {
         put(out, row("ghost_links", j - 1), IDENTITY);
         put(out, row("ghost_rings", j - 1), IDENTITY);
       }
       if (msg.kind === "shape") {
-        const frames = [];
-        for (let j = 0; j <= n; j++) frames.push(backboneFrame(msg.ghost, n, j));
+        const { frames } = stackBackbone(msg.ghost, this.layout);
         for (let j = 1; j <= n; j++) {
           put(out, row("ghost_links", j - 1), segment(frames[j - 1].origin, frames[j].origin));
           put(out, row("ghost_rings", j - 1), frames[j]);
@@ -207,5 +253,5 @@ const OrigamiScene = (() => {
     }
   }
 
-  return { Scene, parse, backboneFrame, sinc };
+  return { Scene, parse, backboneFrame, stackBackbone, sinc };
 })();

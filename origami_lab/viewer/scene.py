@@ -666,16 +666,22 @@ class ManipulatorScene:
         The fixed parameters of :meth:`frame` and :meth:`put_trail`, sent once with the
         layout (:func:`~origami_lab.viewer.page.layout_message`) so that each update is a
         config frame (:func:`~origami_lab.viewer.page.pack_config`) from which the page's
-        ``scene.js`` computes every transform: ``n_links``, ``pitch`` [m], the tendon
-        ``holes`` in a ring's frame [m], the tip's and the ghost tip's radii [m] (the
-        still rows' scales), the trail's radii [m] (newest first), and the ``slices`` of
-        :attr:`paths` that each group of nodes takes, ``[first, end)``.
+        ``scene.js`` computes every transform: the links of each module (``modules``;
+        one here), ``pitch`` [m], the plate between modules and where it is drawn
+        (``plate_thickness``, ``plate_lift`` [m]; none here), the tendon ``holes`` in a
+        ring's frame [m] and the module each ends on (``tendon_module``), the tip's and the
+        ghost tip's radii [m] (the still rows' scales), the trail's radii [m] (newest
+        first), and the ``slices`` of :attr:`paths` that each group of nodes takes,
+        ``[first, end)``.
         """
         still = self._still_rows
         return {
-            "n_links": self.geometry.n_links,
+            "modules": [self.geometry.n_links],
             "pitch": self.pitch,
+            "plate_thickness": 0.0,
+            "plate_lift": 0.0,
             "holes": self._holes[:, :2].tolist(),
+            "tendon_module": [0] * self.geometry.n_tendons,
             "tip_radius": float(still[self._slices["tip"]][0, 0, 0]),
             "ghost_tip_radius": float(still[self._slices["ghost_tip"]][0, 0, 0]),
             "trail_radii": self._trail_radii().tolist(),

@@ -15,7 +15,9 @@ and in addition
   each, the ones above a tendon's end folded to nothing at its end.
 
 A frame is drawn from the stack's configurations, a ``Config`` whose fields have one
-value per module (base first).
+value per module (base first). Live, only those travel (a config frame of every module's
+L, φ, θ): the page composes the modules as :meth:`StackScene.transforms` does
+(``scene.js``, with :meth:`StackScene.page_layout`).
 """
 
 from __future__ import annotations
@@ -157,10 +159,7 @@ class StackScene(ManipulatorScene):
         paths = np.where(np.isnan(paths), paths[ends, np.arange(stack.n_tendons)], paths)
         seg = segment_transforms(paths[:-1], paths[1:])  # (N, T, 4, 4)
         m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(-1, 4, 4)
-        lift = np.eye(4)
-        if stack.plate_thickness == 0:  # a thin plate straddles the joint
-            lift[2, 3] = -PLATE_DRAWN_THICKNESS / 2
-        m[self._slices["plates"]] = tops[1:-1] @ lift
+        m[self._slices["plates"]] = tops[1:-1] @ self._plate_lift()
         tip = frames[-1, :3, 3]
         radius = self.style.tip_radius
         m[self._slices["tip"]] = translations(tip, radius)[None]
@@ -187,9 +186,25 @@ class StackScene(ManipulatorScene):
         m[self._slices["trail"]] = 0.0
         return m, m[self._slices["tip"]][0, :3, 3].copy()
 
-    def page_layout(self) -> None:
-        """None: the page computes one module's frames, a stack sends its transforms."""
-        return None
+    def page_layout(self) -> dict:
+        """:meth:`ManipulatorScene.page_layout` of the whole stack: each module's links,
+        the plate between modules, the module each tendon ends on, and the plates' rows."""
+        stack = self.stack
+        return {
+            **super().page_layout(),
+            "modules": [m.n_links for m in stack.modules],
+            "plate_thickness": stack.plate_thickness,
+            "plate_lift": self._plate_lift()[2, 3],
+            "tendon_module": list(stack.tendon_module),
+        }
+
+    def _plate_lift(self) -> np.ndarray:
+        """Where a plate is drawn from its module's top: there, or a thin plate (0 in the
+        geometry) drawn :data:`PLATE_DRAWN_THICKNESS` thick and straddling the joint."""
+        lift = np.eye(4)
+        if self.stack.plate_thickness == 0:
+            lift[2, 3] = -PLATE_DRAWN_THICKNESS / 2
+        return lift
 
     def check_config(self, cfg, what: str = "cfg") -> kinematics.Config:
         """``cfg`` checked: the stack's Config, fields of shape (n_modules,)."""
