@@ -81,14 +81,18 @@ const OrigamiScene = (() => {
   // Transform a after transform b (the 4×4 product a·b): b's columns turned by a, b's
   // origin carried by a. (a is rigid here: a module's base; b may stretch.)
   function compose(a, b) {
-    const turn = v => [0, 1, 2].map(i => a.axes[0][i] * v[0] + a.axes[1][i] * v[1] + a.axes[2][i] * v[2]);
-    const o = turn(b.origin).map((c, i) => c + a.origin[i]);
-    return { axes: b.axes.map(turn), origin: o };
+    const [X, Y, Z] = a.axes;
+    const turn = v => [0, 1, 2].map(i => X[i] * v[0] + Y[i] * v[1] + Z[i] * v[2]);
+    return { axes: b.axes.map(turn), origin: turn(b.origin).map((c, i) => c + a.origin[i]) };
   }
 
   // A move by z along the local z axis (a plate's thickness).
   function lift(z) {
     return { axes: IDENTITY.axes, origin: [0, 0, z] };
+  }
+
+  function sum(numbers) {
+    return numbers.reduce((a, b) => a + b, 0);
   }
 
   // A sphere of radius r (drawn as a unit sphere) at p.
@@ -153,15 +157,14 @@ const OrigamiScene = (() => {
     cfgs.forEach((cfg, k) => {
       const n = S.modules[k];
       const base = k === 0 ? IDENTITY : compose(tops[k], lift(S.plate_thickness));
+      const stretch = cfg.L / n / S.pitch;
       for (let j = 1; j <= n; j++) {
-        const [X, Y, Z] = tilt(cfg.phi, ((2 * j - 1) * cfg.theta) / (2 * n));
-        const stretch = cfg.L / n / S.pitch;
-        const unit = { axes: [X, Y, Z.map(c => c * stretch)], origin: backboneFrame(cfg, n, j - 1).origin };
-        units.push(k === 0 ? unit : compose(base, unit));
-        const frame = backboneFrame(cfg, n, j);
-        frames.push(k === 0 ? frame : compose(base, frame));
+        const [X, Y, Z] = tilt(cfg.phi, ((2 * j - 1) * cfg.theta) / (2 * n)); // link j
+        const origin = backboneFrame(cfg, n, j - 1).origin;
+        units.push(compose(base, { axes: [X, Y, Z.map(c => c * stretch)], origin }));
+        frames.push(compose(base, backboneFrame(cfg, n, j)));
       }
-      tops.push(k === 0 ? backboneFrame(cfg, n, n) : compose(base, backboneFrame(cfg, n, n)));
+      tops.push(compose(base, backboneFrame(cfg, n, n)));
     });
     return { frames, units, tops };
   }
@@ -197,9 +200,11 @@ const OrigamiScene = (() => {
       // tendon t: a straight segment between its holes in consecutive rings, up to the top
       // of its own module; above it, folded to nothing at its end
       S.holes.forEach(([x, y], t) => {
-        const end = S.modules.slice(0, S.tendon_module[t] + 1).reduce((a, b) => a + b, 0);
+        const end = sum(S.modules.slice(0, S.tendon_module[t] + 1)); // its module's top
         const hole = j => place(frames[Math.min(j, end)], x, y);
-        for (let j = 1; j <= n; j++) put(out, row("tendons", t * n + j - 1), segment(hole(j - 1), hole(j)));
+        for (let j = 1; j <= n; j++) {
+          put(out, row("tendons", t * n + j - 1), segment(hole(j - 1), hole(j)));
+        }
       });
       if (S.slices.plates) {
         for (let k = 1; k < this.nModules; k++) {
@@ -215,7 +220,7 @@ const OrigamiScene = (() => {
     // The ghost: a second backbone (its links and rings) and its tip, or a point; hidden
     // links and rings keep the identity, a hidden tip sits on the estimate's.
     putGhost(out, msg, tip, row) {
-      const n = this.layout.modules.reduce((a, b) => a + b, 0);
+      const n = sum(this.layout.modules);
       let ghostTip = msg.kind === "tip" ? msg.ghost : tip;
       for (let j = 1; j <= n; j++) {
         put(out, row("ghost_links", j - 1), IDENTITY);
@@ -234,8 +239,9 @@ const OrigamiScene = (() => {
 
     // The trail of past tips (TipTrail): the kernel decides when a tip is kept (it moved
     // trail_step from the newest) and counts it; the page keeps its own tip whenever that
-    // count moves on, and starts again when the epoch does (clear_trail, a new page).
-    // Slots past the kept tips wait, hidden inside the oldest one.
+    // count moves on, and starts again when the epoch does (clear_trail). A page that
+    // connects late, or skips frames (the server sends the newest), misses the tips of
+    // the frames it did not get. Slots past the kept tips wait, hidden inside the oldest.
     putTrail(out, msg, tip, row) {
       const radii = this.layout.trail_radii;
       if (msg.epoch !== this.epoch) {

@@ -207,8 +207,9 @@ class StackScene(ManipulatorScene):
         return lift
 
     def check_config(self, cfg, what: str = "cfg") -> kinematics.Config:
-        """``cfg`` checked: the stack's Config, fields of shape (n_modules,)."""
-        return self._configs(cfg, what)
+        """``cfg`` checked: the stack's Config, fields of shape (n_modules,) (copies: a
+        viewer draws them later, when asked)."""
+        return kinematics.Config(*(np.array(x) for x in self._configs(cfg, what)))
 
     def _configs(self, cfg, what: str) -> kinematics.Config:
         n = self.stack.n_modules
