@@ -17,7 +17,7 @@ from test_viewer import _close, _receive, frame_params
 
 from origami_lab import kinematics
 from origami_lab.viewer import ManipulatorViewer, ViewerServer
-from origami_lab.viewer.page import FRAME_MAGIC, unpack_frame
+from origami_lab.viewer.page import CONFIG_MAGIC, unpack_config
 from origami_lab.viewer.plot import (
     BUNDLE_MAGIC,
     PLOT_MAGIC,
@@ -50,7 +50,7 @@ def kind(message) -> str:
     """What a websocket message is: a layout (its type), rows, a frame, a bundle, a command."""
     if isinstance(message, str):
         return json.loads(message)["type"]
-    for magic, name in ((PLOT_MAGIC, "rows"), (FRAME_MAGIC, "frame"), (BUNDLE_MAGIC, "bundle")):
+    for magic, name in ((PLOT_MAGIC, "rows"), (CONFIG_MAGIC, "frame"), (BUNDLE_MAGIC, "bundle")):
         if message.startswith(magic):
             return name
     umsgpack.unpackb(message)  # else meshcat's command, msgpack
@@ -111,7 +111,7 @@ def test_the_panel_socket_replays_both_then_sends_a_tick_as_one_message(viewer):
     # every scene command, the scene's layout, the plot's layout, then frame and rows
     assert kinds == ["command"] * n_static + ["origami_layout", "origami_plot", "bundle"]
     frame, rows = unpack_bundle(replay[-1])
-    np.testing.assert_allclose(unpack_frame(frame), viewer.transforms, atol=1e-6)
+    np.testing.assert_array_equal(unpack_config(frame)["cfg"], list(viewer.config))
     window, reset = unpack_rows(rows)
     assert reset and window[:, 0].tolist() == [1.0]
 
@@ -122,7 +122,7 @@ def test_the_panel_socket_replays_both_then_sends_a_tick_as_one_message(viewer):
 
     got = asyncio.run(_read(server.panel_socket_url, n_static + 3, tick))
     frame, rows = unpack_bundle(got[-1])  # one message, both in it
-    np.testing.assert_allclose(unpack_frame(frame), viewer.transforms, atol=1e-6)
+    np.testing.assert_array_equal(unpack_config(frame)["cfg"], list(viewer.config))
     new, reset = unpack_rows(rows)
     assert not reset and new[:, 0].tolist() == [2.0]
     # rows alone, or a frame alone, go as themselves

@@ -34,7 +34,14 @@ from origami_lab.viewer import (
 )
 from origami_lab.viewer.export import recorded_frames
 from origami_lab.viewer.live import frame_html
-from origami_lab.viewer.page import FRAME_MAGIC, pack_frame, unpack_frame
+from origami_lab.viewer.page import (
+    CONFIG_MAGIC,
+    FRAME_MAGIC,
+    pack_config,
+    pack_frame,
+    unpack_config,
+    unpack_frame,
+)
 from origami_lab.viewer.plot import plot_layout, unpack_rows
 from origami_lab.viewer.scene import (
     annulus_mesh,
@@ -310,13 +317,16 @@ def receive(viewer, n_messages):
 
 
 def decode(messages):
-    """Split websocket messages into meshcat commands, layouts and frames."""
+    """Split websocket messages into meshcat commands, layouts and frames (transforms, or
+    the contents of a config frame)."""
     cmds, layouts, frames = [], [], []
     for m in messages:
         if isinstance(m, str):
             layouts.append(json.loads(m))
         elif m.startswith(FRAME_MAGIC):
             frames.append(unpack_frame(m))
+        elif m.startswith(CONFIG_MAGIC):
+            frames.append(unpack_config(m))
         else:
             cmds.append(umsgpack.unpackb(m))
     return cmds, layouts, frames
@@ -343,12 +353,16 @@ def test_server_is_on_loopback_and_serves_page_and_meshcat_js(viewer):
 
 def test_new_client_gets_the_scene_then_only_transforms(viewer):
     n_static = len(viewer.scene.static_commands())
-    viewer.update(BENT, ghost=kinematics.Config(0.16, 0.1, 0.3))
+    truth = kinematics.Config(0.16, 0.1, 0.3)
+    viewer.update(BENT, ghost=truth)
     # Replay: every command (the ghost's visibility replaced in place), the layout, a frame.
     first = receive(viewer, n_static + 2)
     cmds, layouts, frames = decode(first)
     assert len(cmds) == n_static and layouts[0]["paths"] == list(viewer.scene.paths)
-    np.testing.assert_allclose(frames[0], viewer.transforms, atol=1e-6)
+    assert layouts[0]["scene"] == json.loads(json.dumps(viewer.scene.page_layout()))
+    # the frame is the configuration, to the last bit, from which the page computes
+    assert frames[0]["cfg"].tolist() == list(BENT) and frames[0]["kind"] == "shape"
+    assert frames[0]["ghost"].tolist() == list(truth)
     ghost_on = [c["value"] for c in cmds if c["path"] == "/origami/ghost" and "value" in c]
     assert ghost_on == [True]
 
@@ -364,12 +378,15 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
             cfg = kinematics.Config(0.16, 0.3 * k, 0.2 + 0.1 * k)
             viewer.update(cfg)
             got.append(await asyncio.wait_for(ws.read_message(), 10))
-            np.testing.assert_allclose(unpack_frame(got[-1]), viewer.transforms, atol=1e-6)
+            frame = unpack_config(got[-1])
+            assert frame["cfg"].tolist() == list(cfg) and frame["ghost"] is None
+            assert frame["trail_pushes"] == viewer._trail.n_pushed
         await _close(ws)
         return got
 
     got = asyncio.run(run())
-    assert all(isinstance(m, bytes) and m.startswith(FRAME_MAGIC) for m in got)
+    assert all(isinstance(m, bytes) and m.startswith(CONFIG_MAGIC) for m in got)
+    assert {len(m) for m in got} == {40}  # not 77 matrices (4936 bytes)
 
 
 def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
@@ -389,7 +406,7 @@ def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
 
     first, second = asyncio.run(run())
     assert first != second  # the frame after a repeated one is b's, not a's again
-    np.testing.assert_allclose(unpack_frame(second), viewer.transforms, atol=1e-6)
+    assert unpack_config(second)["cfg"].tolist() == [0.16, 0.6, 0.4]
 
 
 def test_frames_and_rows_sent_together_go_in_one_wake_up_and_a_page_gets_what_it_lacks():
@@ -607,3 +624,115 @@ def test_export_from_tendon_lengths_and_bad_input(tmp_path):
             np.arange(5.0),
             ghosts=np.zeros((4, 3)),
         )
+
+
+# ------------------------------------------------------------------ config frames
+
+
+def test_config_frame_round_trip_holds_every_bit_and_says_what_it_needs():
+    cfg = [0.155, -2.5, 1e-300]
+    data = pack_config(cfg, trail_epoch=2**32 + 3, trail_pushes=7)
+    assert data.startswith(CONFIG_MAGIC) and len(data) == 40
+    got = unpack_config(data)
+    assert got["cfg"].tolist() == cfg and got["kind"] == "none" and got["ghost"] is None
+    assert (got["trail_epoch"], got["trail_pushes"]) == (3, 7)  # modulo 2³²
+    tip = [0.01, np.nan, 0.15]  # a marker out of sight travels as it is
+    got = unpack_config(pack_config(cfg, "tip", tip))
+    assert got["kind"] == "tip" and np.array_equal(got["ghost"], tip, equal_nan=True)
+    assert len(pack_config(cfg, "shape", cfg)) == 64
+    with pytest.raises(ValueError, match=r"6 numbers with a ghost of kind shape, .*got 3 \+ 0"):
+        pack_config(cfg, "shape")
+    with pytest.raises(ValueError, match="kind 'ghost'"):
+        pack_config(cfg, "ghost", cfg)
+    with pytest.raises(ValueError, match="not a config frame"):
+        unpack_config(pack_frame(np.eye(4)[None]))
+    with pytest.raises(ValueError, match=r"1 module\(s\) and ghost kind 0 holds 4 numbers"):
+        unpack_config(pack_config(cfg) + bytes(8))
+
+
+def test_an_update_sends_the_configuration_and_python_computes_transforms_only_when_asked(
+    viewer, monkeypatch
+):
+    calls = []
+    real, real_frame = viewer.scene.transforms, viewer.scene.frame
+    monkeypatch.setattr(viewer.scene, "frame", lambda *a: (calls.append(a), real_frame(*a))[1])
+    sent = []
+    monkeypatch.setattr(viewer._server, "send_frame", sent.append)
+    truth = kinematics.Config(0.165, -1.0, 0.4)
+    for k in range(5):
+        viewer.update(kinematics.Config(0.16, 0.5 * k, 0.1 * k), ghost=truth)
+    assert calls == [] and len(sent) == 5 and viewer.n_updates >= 5
+    assert viewer.config == kinematics.Config(0.16, 2.0, 0.4)
+    np.testing.assert_allclose(viewer.tip, kinematics.tip_position(viewer.config, G.n_links))
+    m = viewer.transforms
+    np.testing.assert_allclose(viewer.transform("/origami/tip")[:3, 3], viewer.tip, atol=1e-15)
+    assert len(calls) == 1 and viewer.transforms is m  # once per update, then kept
+    trail = viewer._trail.points
+    np.testing.assert_array_equal(m, real(viewer.config, truth, trail))
+    viewer.update(BENT)
+    assert viewer.transforms is not m and len(calls) == 3
+    # the message holds what the page needs: the shape, no ghost, the trail's counts
+    last = unpack_config(sent[-1])
+    assert last["cfg"].tolist() == list(BENT) and last["kind"] == "none"
+    assert last["trail_pushes"] == viewer._trail.n_pushed == len(trail) + 1
+    viewer.clear_trail()
+    after = unpack_config(sent[-1])
+    assert after["trail_epoch"] == last["trail_epoch"] + 1 and after["trail_pushes"] == 1
+    np.testing.assert_array_equal(viewer._trail.points, [viewer.tip])
+
+
+def test_a_tip_ghost_is_copied_and_bad_shapes_are_refused_at_the_update(viewer):
+    mocap = np.array([0.01, -0.02, 0.15])
+    viewer.update(BENT, ghost=mocap)
+    mocap[:] = 0  # the caller's buffer, reused: the lazy transforms still show the old tip
+    np.testing.assert_allclose(viewer.transform("/origami/ghost/tip")[:3, 3], [0.01, -0.02, 0.15])
+    for bad, match in [
+        (kinematics.Config(np.nan, 0.0, 0.1), "L > 0"),
+        (kinematics.Config(0.16, np.inf, 0.1), "a finite φ"),
+        (kinematics.Config(0.16, 0.0, -0.1), "θ ≥ 0"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            viewer.update(bad)
+        with pytest.raises(ValueError, match=f"ghost must be a Config with {match}"):
+            viewer.update(BENT, ghost=bad)
+
+
+def test_the_layout_gives_the_page_the_scenes_fixed_parameters(scene):
+    layout = scene.page_layout()
+    assert layout["modules"] == [G.n_links] and layout["pitch"] == scene.pitch
+    assert layout["tendon_module"] == [0, 0, 0] and layout["plate_thickness"] == 0
+    np.testing.assert_array_equal(layout["holes"], G.tendon_holes)
+    m = scene.transforms(BENT)
+    assert layout["tip_radius"] == m[scene.paths.index("/origami/tip"), 0, 0]
+    assert layout["ghost_tip_radius"] == m[scene.paths.index("/origami/ghost/tip"), 0, 0]
+    trail = rows(scene, "/origami/trail/")
+    assert layout["trail_radii"] == m[trail, 0, 0].tolist()
+    for group, (first, end) in layout["slices"].items():
+        prefix = {"units": "units/", "rings": "rings/", "tendons": "tendons/", "tip": "tip",
+                  "trail": "trail/", "ghost_links": "ghost/shape/links/",
+                  "ghost_rings": "ghost/shape/rings/", "ghost_tip": "ghost/tip"}[group]  # fmt: skip
+        assert all(p.startswith(f"/origami/{prefix}") for p in scene.paths[first:end]), group
+    assert sum(end - first for first, end in layout["slices"].values()) == len(scene.paths)
+    assert json.loads(json.dumps(layout)) == layout  # JSON keeps every float
+
+
+def test_a_stack_viewer_sends_config_frames_of_every_module():
+    from origami_lab.geometry import StackGeometry
+    from origami_lab.viewer.stack import StackViewer
+
+    with StackViewer(StackGeometry.uniform(2)) as v:
+        sent = []
+        v._server.send_frame = sent.append
+        cfg = kinematics.Config(np.array([0.15, 0.16]), np.array([0.3, -1.0]), np.array([0.4, 0.2]))
+        v.update(cfg, ghost=cfg._replace(theta=np.array([0.1, 0.5])))
+        layout = v.scene.page_layout()
+        assert layout["modules"] == [5, 5] and layout["tendon_module"] == [0, 0, 0, 1, 1, 1]
+        assert layout["slices"]["plates"] == [len(v.scene.paths) - 1, len(v.scene.paths)]
+        got = unpack_config(sent[-1], n_modules=2)
+        assert got["cfg"].tolist() == [0.15, 0.3, 0.4, 0.16, -1.0, 0.2]  # module after module
+        assert got["kind"] == "shape" and got["ghost"].tolist() == [0.15, 0.3, 0.1, 0.16, -1.0, 0.5]
+        assert len(sent[-1]) == 16 + 8 * 12 and v.config.L.shape == (2,)
+        with pytest.raises(ValueError, match=r"of 1 module\(s\) and ghost kind 1 holds 12"):
+            unpack_config(sent[-1])
+        with pytest.raises(ValueError, match="needs 6 numbers of the shape"):
+            pack_config([0.15, 0.3, 0.4], n_modules=2)

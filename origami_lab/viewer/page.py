@@ -6,9 +6,17 @@ it), so that behind jupyter-server-proxy (``…/user/x/proxy/8123/``) the proxy 
 kept — meshcat's stock page connects to ``ws://<host>/`` and loses it (meshcat-dev/meshcat
 issue 67). Exported, the page inlines the JavaScript, the scene and the recorded frames.
 
-Frames of transforms travel as ``FRAME_MAGIC``, a uint32 count N, then N column-major
-float32 4×4 matrices in the order of the layout (the moving nodes' paths), so one update
-of the whole scene is one websocket message.
+One update of the whole scene is one websocket message, a frame of one of two kinds, whose
+nodes are those of the layout (the moving nodes' paths, :func:`layout_message`), in order:
+
+* a **config frame** (:func:`pack_config`, ``CONFIG_MAGIC``): the configuration and the
+  ghost, 40 or 64 bytes for one module, from which the page computes every transform
+  itself (``scene.js``, the same numbers as :meth:`ManipulatorScene.transforms
+  <origami_lab.viewer.scene.ManipulatorScene.transforms>`, or a stack's) with the scene's
+  fixed parameters, sent once in the layout. The live viewers send these.
+* a **frame of transforms** (:func:`pack_frame`, ``FRAME_MAGIC``): a uint32 count N, then
+  N column-major float32 4×4 matrices. The HTML export plays these (and a live scene
+  whose :meth:`~origami_lab.viewer.scene.ManipulatorScene.page_layout` is None).
 """
 
 from __future__ import annotations
@@ -24,6 +32,10 @@ import numpy as np
 from origami_lab.loopback import KEY_PARAMETER
 
 FRAME_MAGIC = b"OLF1"
+CONFIG_MAGIC = b"OLC1"
+GHOST_KINDS = ("none", "shape", "tip")
+"""The ghost's kinds, by their number in a config frame."""
+_CONFIG_HEADER = struct.Struct("<4sB3xII")  # magic, ghost kind, trail epoch, trail pushes
 
 
 def meshcat_js_path() -> Path:
@@ -46,8 +58,14 @@ def _template() -> str:
     return resources.files("origami_lab.viewer").joinpath("page.html").read_text("utf-8")
 
 
+def scene_js() -> str:
+    """``scene.js``: the page's computation of a config frame's transforms."""
+    return resources.files("origami_lab.viewer").joinpath("scene.js").read_text("utf-8")
+
+
 def render_page(boot: str, *, inline_js: bool, title: str = "origami_lab viewer") -> str:
-    """The HTML page with the client ``boot`` script; meshcat's JS inlined or linked."""
+    """The HTML page with the client ``boot`` script; meshcat's JS inlined or linked
+    (``scene.js`` is always inlined)."""
     if inline_js:
         js = meshcat_js().decode("utf-8")
         if "</script" in js.lower():  # would end the inline <script> early
@@ -56,7 +74,12 @@ def render_page(boot: str, *, inline_js: bool, title: str = "origami_lab viewer"
     else:
         script = '<script src="main.min.js"></script>'
     html = _template()
-    for key, value in (("__TITLE__", title), ("__BOOT__", boot), ("__MESHCAT_SCRIPT__", script)):
+    for key, value in (
+        ("__TITLE__", title),
+        ("__BOOT__", boot),
+        ("__SCENE_JS__", scene_js()),
+        ("__MESHCAT_SCRIPT__", script),
+    ):
         html = html.replace(key, value, 1)
     return html
 
@@ -99,12 +122,10 @@ _LIVE_BOOT = (
 function origamiReceive(data) {
   if (typeof data === "string") {
     const msg = JSON.parse(data);
-    if (msg.type === "origami_layout") origami.setLayout(msg.paths);
+    if (msg.type === "origami_layout") origami.setLayout(msg.paths, msg.scene);
     return;
   }
-  const bytes = new Uint8Array(data);
-  if (origami.isFrame(bytes)) origami.applyFrame(new Float32Array(data, 8));
-  else origami.applyCommand(bytes);
+  origami.receive(data);  // frames of transforms or of configurations, meshcat's commands
 }
 function origamiConnect() {
   const ws = new WebSocket(origamiSocketUrl());
@@ -141,6 +162,80 @@ def unpack_frame(data: bytes) -> np.ndarray:
     return m.reshape(n, 4, 4).transpose(0, 2, 1)
 
 
-def layout_message(paths) -> str:
-    """The text message announcing the moving nodes, in frame order."""
-    return json.dumps({"type": "origami_layout", "paths": list(paths)})
+def pack_config(
+    cfg,
+    kind: str = "none",
+    ghost=(),
+    *,
+    trail_epoch: int = 0,
+    trail_pushes: int = 0,
+    n_modules: int = 1,
+) -> bytes:
+    """One config frame: the shape to draw, and the ghost, for the page to compute.
+
+    Parameters
+    ----------
+    cfg : sequence of 3·n_modules floats
+        L [m], φ [rad], θ [rad] of the estimate, module after module from the base
+        (checked by the caller).
+    kind : {"none", "shape", "tip"}
+        The ghost's kind (:func:`~origami_lab.viewer.scene.ghost_kind`).
+    ghost : sequence of floats, or empty for no ghost
+        The ghost's L [m], φ, θ [rad] of each module (shape) or its x, y, z [m] (tip).
+    trail_epoch, trail_pushes : int
+        How many times the trail was cleared, and how many tips it took since (the page
+        keeps its own tip as the trail's newest whenever ``trail_pushes`` moves on, and
+        starts a new trail whenever ``trail_epoch`` does). Kept modulo 2³².
+
+    n_modules : int
+        Modules of the stack (1: one module).
+
+    Returns
+    -------
+    bytes
+        ``CONFIG_MAGIC``, the ghost's kind (uint8), 3 zero bytes, the two counts (uint32),
+        then the numbers as little-endian float64: one module's are 40 bytes, or 64 with
+        a ghost.
+    """
+    values = (*cfg, *ghost)
+    m = n_modules
+    sizes = {"none": 3 * m, "shape": 6 * m, "tip": 3 * m + 3}
+    if kind not in sizes or len(cfg) != 3 * m or len(values) != sizes[kind]:
+        raise ValueError(
+            f"a config frame of {m} module(s) needs {3 * m} numbers of the shape and a ghost "
+            f"of kind none, or {sizes['shape']} numbers with a ghost of kind shape, or "
+            f"{sizes['tip']} with one of kind tip; got {len(cfg)} + {len(ghost)} numbers "
+            f"and kind {kind!r}"
+        )
+    head = _CONFIG_HEADER.pack(
+        CONFIG_MAGIC, GHOST_KINDS.index(kind), trail_epoch % 2**32, trail_pushes % 2**32
+    )
+    return head + struct.pack(f"<{len(values)}d", *values)
+
+
+def unpack_config(data: bytes, n_modules: int = 1) -> dict:
+    """The contents of a config frame: ``cfg`` (3·n_modules,), ``kind``, ``ghost`` or None,
+    ``trail_epoch``, ``trail_pushes``."""
+    if data[:4] != CONFIG_MAGIC:
+        raise ValueError(f"not a config frame: starts with {data[:4]!r}, not {CONFIG_MAGIC!r}")
+    _, kind, epoch, pushes = _CONFIG_HEADER.unpack_from(data)
+    values = np.frombuffer(data, dtype="<f8", offset=_CONFIG_HEADER.size)
+    m = n_modules
+    if kind >= len(GHOST_KINDS) or len(values) != (3 * m, 6 * m, 3 * m + 3)[kind]:
+        raise ValueError(
+            f"config frame of {m} module(s) and ghost kind {kind} holds {len(values)} numbers"
+        )
+    return {
+        "cfg": values[: 3 * m],
+        "kind": GHOST_KINDS[kind],
+        "ghost": values[3 * m :] if kind else None,
+        "trail_epoch": epoch,
+        "trail_pushes": pushes,
+    }
+
+
+def layout_message(paths, scene: dict | None = None) -> str:
+    """The text message announcing the moving nodes, in frame order, and, for config
+    frames, the scene's fixed parameters (:meth:`ManipulatorScene.page_layout
+    <origami_lab.viewer.scene.ManipulatorScene.page_layout>`)."""
+    return json.dumps({"type": "origami_layout", "paths": list(paths), "scene": scene})

@@ -15,7 +15,9 @@ and in addition
   each, the ones above a tendon's end folded to nothing at its end.
 
 A frame is drawn from the stack's configurations, a ``Config`` whose fields have one
-value per module (base first).
+value per module (base first). Live, only those travel (a config frame of every module's
+L, φ, θ): the page composes the modules as :meth:`StackScene.transforms` does
+(``scene.js``, with :meth:`StackScene.page_layout`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,6 @@ from origami_lab import kinematics
 from origami_lab.geometry import StackGeometry
 from origami_lab.viewer._meshcat import geometry as mg
 from origami_lab.viewer.live import ManipulatorViewer
-from origami_lab.viewer.page import pack_frame
 from origami_lab.viewer.scene import (
     ROOT,
     ManipulatorScene,
@@ -158,10 +159,7 @@ class StackScene(ManipulatorScene):
         paths = np.where(np.isnan(paths), paths[ends, np.arange(stack.n_tendons)], paths)
         seg = segment_transforms(paths[:-1], paths[1:])  # (N, T, 4, 4)
         m[self._slices["tendons"]] = seg.transpose(1, 0, 2, 3).reshape(-1, 4, 4)
-        lift = np.eye(4)
-        if stack.plate_thickness == 0:  # a thin plate straddles the joint
-            lift[2, 3] = -PLATE_DRAWN_THICKNESS / 2
-        m[self._slices["plates"]] = tops[1:-1] @ lift
+        m[self._slices["plates"]] = tops[1:-1] @ self._plate_lift()
         tip = frames[-1, :3, 3]
         radius = self.style.tip_radius
         m[self._slices["tip"]] = translations(tip, radius)[None]
@@ -187,6 +185,31 @@ class StackScene(ManipulatorScene):
         m = self.transforms(cfg, ghost)
         m[self._slices["trail"]] = 0.0
         return m, m[self._slices["tip"]][0, :3, 3].copy()
+
+    def page_layout(self) -> dict:
+        """:meth:`ManipulatorScene.page_layout` of the whole stack: each module's links,
+        the plate between modules, the module each tendon ends on, and the plates' rows."""
+        stack = self.stack
+        return {
+            **super().page_layout(),
+            "modules": [m.n_links for m in stack.modules],
+            "plate_thickness": stack.plate_thickness,
+            "plate_lift": self._plate_lift()[2, 3],
+            "tendon_module": list(stack.tendon_module),
+        }
+
+    def _plate_lift(self) -> np.ndarray:
+        """Where a plate is drawn from its module's top: there, or a thin plate (0 in the
+        geometry) drawn :data:`PLATE_DRAWN_THICKNESS` thick and straddling the joint."""
+        lift = np.eye(4)
+        if self.stack.plate_thickness == 0:
+            lift[2, 3] = -PLATE_DRAWN_THICKNESS / 2
+        return lift
+
+    def check_config(self, cfg, what: str = "cfg") -> kinematics.Config:
+        """``cfg`` checked: the stack's Config, fields of shape (n_modules,) (copies: a
+        viewer draws them later, when asked)."""
+        return kinematics.Config(*(np.array(x) for x in self._configs(cfg, what)))
 
     def _configs(self, cfg, what: str) -> kinematics.Config:
         n = self.stack.n_modules
@@ -236,19 +259,6 @@ class StackViewer(ManipulatorViewer):
         n = self.geometry.n_modules
         rest = np.array([m.rest_length for m in self.geometry.modules])
         return kinematics.Config(rest, np.zeros(n), np.zeros(n))
-
-    def update(self, cfg: kinematics.Config, ghost=None) -> None:
-        """Draw the stack's configurations ``cfg`` (fields (n_modules,)) and a ghost."""
-        cfg = self.scene._configs(cfg, "cfg")
-        kind = ghost_kind(ghost)
-        tip = self.scene.tip(cfg)
-        transforms = self.scene.transforms(cfg, ghost, self._trail.push(tip))
-        if kind != self._ghost_kind:
-            self._server.send_commands(self.scene.ghost_commands(kind))
-            self._ghost_kind = kind
-        self._server.send_frame(pack_frame(transforms))
-        self.config, self.tip, self._ghost, self.transforms = cfg, tip, ghost, transforms
-        self.n_updates += 1
 
     def update_tendons(self, lengths, ghost=None) -> None:
         """Draw the shape of the stack's tendon lengths (n_tendons,) [m], base up
