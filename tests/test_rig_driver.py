@@ -729,6 +729,27 @@ def test_a_recording_is_flushed_while_nobody_reads(tmp_path):
         assert rec.flushed_bytes > size + 10 * wire.frame_size("SAMPLE")
 
 
+@pytest.mark.parametrize("end", ["stop_recording", "close"])
+def test_a_take_keeps_what_arrived_while_the_reader_was_backed_off(tmp_path, end):
+    """A take of 0.2 s started right after a read(): the reader, backed off for the
+    caller, had not looked at the port yet, and the take came out empty (the old reader
+    kept ~18 of its ~20 samples). stop_recording (close's too) first reads the port."""
+    from origami_lab.rig import recording
+
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(100)
+        r.read(timeout=1.0)
+        r.read()
+        r.record(tmp_path / "take.bin")
+        t0 = r.latest()["t"]
+        time.sleep(0.2)
+        t_stop = r.serial._now()
+        getattr(r, end)()
+    s = recording.read_recording(tmp_path / "take.bin", progress=False).samples
+    assert len(s) >= 15 and _consecutive(s), len(s)
+    assert s["t"][0] - t0 <= 0.02 and t_stop - s["t"][-1] <= 0.02
+
+
 def test_a_wait_after_a_read_is_served_at_once():
     """read(timeout) and ping() right after a read() wake the backed-off reader (else
     it would sleep until PULLED_LOOK_S after the read)."""

@@ -852,6 +852,15 @@ class Rig:
 
     def stop_recording(self) -> None:
         """Flush and close the recording, if any."""
+        if self._pull and self._recorder is not None:
+            # a reader backed off for the caller's reads may not have looked for up to
+            # PULLED_LOOK_S: what waits in the port arrived before this call, keep it
+            if self._pump_lock.acquire(timeout=2.0):  # (a hung read must not hang this)
+                try:
+                    if self._gone is None:
+                        self._read_once(pull=True)
+                finally:
+                    self._pump_lock.release()
         with self._rec_lock:
             rec, self._recorder = self._recorder, None
         if rec is not None:
