@@ -750,6 +750,21 @@ def test_a_take_keeps_what_arrived_while_the_reader_was_backed_off(tmp_path, end
     assert s["t"][0] - t0 <= 0.02 and t_stop - s["t"][-1] <= 0.02
 
 
+def test_latest_and_stats_are_fresh_while_the_reader_is_backed_off():
+    """A loop that polls latest() (or stats) after a read(): the reader, backed off for
+    read()s that no longer come, left both 0.3 s old (the old reader: under 0.05 s).
+    They read the port first, as read() does."""
+    with rig.open_rig(REAL.format(seed=1)) as r:
+        r.start_stream(100)
+        r.read(timeout=1.0)
+        r.read()
+        time.sleep(0.3)
+        frames = r.stats["frames"]
+        assert r.serial._now() - r.latest()["t"] <= 0.03
+        time.sleep(0.2)
+        assert r.stats["frames"] >= frames + 15
+
+
 def test_a_wait_after_a_read_is_served_at_once():
     """read(timeout) and ping() right after a read() wake the backed-off reader (else
     it would sleep until PULLED_LOOK_S after the read)."""

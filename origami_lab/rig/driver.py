@@ -779,6 +779,8 @@ class Rig:
 
     def latest(self) -> np.void | None:
         """The newest sample received (it stays in the buffer for :meth:`read`), or None."""
+        if self._pull:  # as read(): a reader backed off for the caller's reads has not looked
+            self._pull_now()
         with self._cond:
             if self._head == 0:
                 return None
@@ -793,6 +795,8 @@ class Rig:
         frames), ``board_resets`` (HELLOs after the handshake) and ``lapsed_commands``
         (motor commands the driver stopped when their hold ran out).
         """
+        if self._pull:  # counts up to now, as latest()
+            self._pull_now()
         with self._cond:
             out = dict(self._decoder.stats)
             out["overruns"] = self._overruns
