@@ -106,10 +106,12 @@ def test_the_panel_socket_replays_both_then_sends_a_tick_as_one_message(viewer):
     n_static = len(viewer.scene.static_commands())
     with server.together():
         server.plot_rows(np.full(N_COLS, 1.0))
-    replay = asyncio.run(_receive(server.panel_socket_url, n_static + 3))
+    replay = asyncio.run(_receive(server.panel_socket_url, n_static + 4))
     kinds = [kind(m) for m in replay]
-    # every scene command, the scene's layout, the plot's layout, then frame and rows
-    assert kinds == ["command"] * n_static + ["origami_layout", "origami_plot", "bundle"]
+    # every scene command, the scene's layout and trail, the plot's layout, frame and rows
+    assert kinds == ["command"] * n_static + [
+        "origami_layout", "origami_trail", "origami_plot", "bundle"
+    ]  # fmt: skip
     frame, rows = unpack_bundle(replay[-1])
     np.testing.assert_array_equal(unpack_config(frame)["cfg"], list(viewer.config))
     window, reset = unpack_rows(rows)
@@ -120,19 +122,19 @@ def test_the_panel_socket_replays_both_then_sends_a_tick_as_one_message(viewer):
             viewer.update(BENT)
             server.plot_rows(np.full(N_COLS, 2.0))
 
-    got = asyncio.run(_read(server.panel_socket_url, n_static + 3, tick))
+    got = asyncio.run(_read(server.panel_socket_url, n_static + 4, tick))
     frame, rows = unpack_bundle(got[-1])  # one message, both in it
     np.testing.assert_array_equal(unpack_config(frame)["cfg"], list(viewer.config))
     new, reset = unpack_rows(rows)
     assert not reset and new[:, 0].tolist() == [2.0]
     # rows alone, or a frame alone, go as themselves
     only_rows = asyncio.run(
-        _read(server.panel_socket_url, n_static + 3, lambda: server.plot_rows([3.0] * N_COLS))
+        _read(server.panel_socket_url, n_static + 4, lambda: server.plot_rows([3.0] * N_COLS))
     )
     assert kind(only_rows[-1]) == "rows" and unpack_rows(only_rows[-1])[0][0, 0] == 3.0
     sent = server.frames_sent
     only_frame = asyncio.run(
-        _read(server.panel_socket_url, n_static + 3, lambda: viewer.update(BENT._replace(phi=1)))
+        _read(server.panel_socket_url, n_static + 4, lambda: viewer.update(BENT._replace(phi=1)))
     )
     assert kind(only_frame[-1]) == "frame"
     assert server.frames_sent > sent  # a panel page's frames count as frames sent
@@ -150,8 +152,8 @@ def test_each_page_gets_only_what_it_shows(viewer):
 
     plot_got = asyncio.run(_read(server.plot_socket_url, 2, change_both))
     assert [kind(m) for m in plot_got] == ["origami_plot", "rows", "rows"]
-    scene_got = asyncio.run(_receive(server.socket_url, n_static + 2))
-    assert {kind(m) for m in scene_got} == {"command", "origami_layout", "frame"}
+    scene_got = asyncio.run(_receive(server.socket_url, n_static + 3))
+    assert {kind(m) for m in scene_got} == {"command", "origami_layout", "origami_trail", "frame"}
 
 
 def test_a_bundle_round_trips_and_a_cut_one_is_refused():

@@ -355,11 +355,16 @@ def test_new_client_gets_the_scene_then_only_transforms(viewer):
     n_static = len(viewer.scene.static_commands())
     truth = kinematics.Config(0.16, 0.1, 0.3)
     viewer.update(BENT, ghost=truth)
-    # Replay: every command (the ghost's visibility replaced in place), the layout, a frame.
-    first = receive(viewer, n_static + 2)
+    # Replay: every command (the ghost's visibility replaced in place), the layout, the
+    # trail so far, a frame.
+    first = receive(viewer, n_static + 3)
     cmds, layouts, frames = decode(first)
     assert len(cmds) == n_static and layouts[0]["paths"] == list(viewer.scene.paths)
     assert layouts[0]["scene"] == json.loads(json.dumps(viewer.scene.page_layout()))
+    trail = layouts[1]  # the trail the frame goes on from (a page that connects late)
+    assert trail["type"] == "origami_trail" and trail["points"] == viewer._trail.points.tolist()
+    f = frames[0]
+    assert (trail["epoch"], trail["pushes"]) == (f["trail_epoch"], f["trail_pushes"])
     # the frame is the configuration, to the last bit, from which the page computes
     assert frames[0]["cfg"].tolist() == list(BENT) and frames[0]["kind"] == "shape"
     assert frames[0]["ghost"].tolist() == list(truth)
@@ -371,7 +376,7 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
     async def run():
         ws = await tornado.websocket.websocket_connect(viewer._server.socket_url)
         n_static = len(viewer.scene.static_commands())
-        for _ in range(n_static + 2):  # the replay
+        for _ in range(n_static + 3):  # the replay
             await asyncio.wait_for(ws.read_message(), 10)
         got = []
         for k in range(5):
@@ -392,7 +397,7 @@ def test_updates_send_one_frame_each_and_no_geometry(viewer):
 def test_a_frame_that_did_not_move_is_not_sent_again(viewer):
     async def run():
         ws = await tornado.websocket.websocket_connect(viewer._server.socket_url)
-        for _ in range(len(viewer.scene.static_commands()) + 2):  # the replay
+        for _ in range(len(viewer.scene.static_commands()) + 3):  # the replay
             await asyncio.wait_for(ws.read_message(), 10)
         a, b = kinematics.Config(0.16, 0.3, 0.2), kinematics.Config(0.16, 0.6, 0.4)
         viewer.update(a)

@@ -285,6 +285,25 @@ def test_the_page_computes_the_transforms_python_computes(page):
     assert all(len(m) in (40, 64) for m in sent)
 
 
+def test_a_page_that_connects_late_shows_the_kernels_trail(browser):
+    """A page opened (or reloaded) after the tube moved: its trail held only the tips of
+    the frames it got, so the one new tip, where Python's had 13 (the 77 matrices of
+    before replayed them). The server greets a new page with the trail of the last frame."""
+    with ManipulatorViewer() as viewer:
+        for k in range(12):
+            viewer.update(kinematics.Config(0.15, 0.4 * k, 0.05 * k))
+        for late in range(2):  # a page that opens late, then one after a clear and a move
+            page = browser.new_page()
+            page.goto(viewer.url)
+            wait_frames(page, 0)
+            paths = viewer.scene.paths
+            assert_float32_close(node_matrices(page, paths), viewer.transforms, f"late {late}")
+            draw_and_compare(page, viewer, kinematics.Config(0.16, 1.0, 0.9), None, "moved")
+            page.close()
+            viewer.clear_trail()
+            viewer.update(kinematics.Config(0.15, 2.0, 0.7))
+
+
 @pytest.mark.parametrize(
     "stack",
     [

@@ -13,7 +13,7 @@ import numpy as np
 
 from origami_lab import kinematics
 from origami_lab.geometry import ManipulatorGeometry
-from origami_lab.viewer.page import pack_config, pack_frame
+from origami_lab.viewer.page import pack_config, pack_frame, trail_message
 from origami_lab.viewer.scene import ManipulatorScene, TipTrail, ViewerStyle, ghost_kind
 from origami_lab.viewer.server import ViewerServer
 
@@ -249,6 +249,8 @@ class ManipulatorViewer:
         self._drawn: _Drawn | None = None
         self._page_layout = self.scene.page_layout()
         self._server = ViewerServer(port)
+        self._sent_trail: tuple | None = None  # the last config frame's trail and counts
+        self._server.greeting = self._greeting
         self._server.send_commands(self.scene.static_commands())
         self._server.set_layout(self.scene.paths, self._page_layout)
         self.update(self._rest_config())
@@ -348,6 +350,17 @@ class ManipulatorViewer:
             n_modules=len(self._page_layout["modules"]),
         )
         self._server.send_frame(frame)
+        # after the frame: a page greeted with an older trail pushes this frame's tip itself
+        self._sent_trail = (drawn.trail, self._trail_epoch, self._trail.n_pushed)
+
+    def _greeting(self) -> str | None:
+        """What a page that connects now needs besides the newest frame: the trail's tips
+        so far (its own trail grows from the frames it gets), built only then."""
+        sent = self._sent_trail
+        if sent is None:
+            return None
+        points, epoch, pushes = sent
+        return trail_message(points, trail_epoch=epoch, trail_pushes=pushes)
 
     @property
     def transforms(self) -> np.ndarray | None:

@@ -123,6 +123,7 @@ function origamiReceive(data) {
   if (typeof data === "string") {
     const msg = JSON.parse(data);
     if (msg.type === "origami_layout") origami.setLayout(msg.paths, msg.scene);
+    if (msg.type === "origami_trail" && origami.scene) origami.scene.seedTrail(msg);
     return;
   }
   origami.receive(data);  // frames of transforms or of configurations, meshcat's commands
@@ -232,6 +233,20 @@ def unpack_config(data: bytes, n_modules: int = 1) -> dict:
         "trail_epoch": epoch,
         "trail_pushes": pushes,
     }
+
+
+def trail_message(points, *, trail_epoch: int, trail_pushes: int) -> str:
+    """The text message that gives a page connecting late the trail's tips ``points``
+    (k, 3) [m], newest first, as of the config frame of counts ``trail_epoch`` and
+    ``trail_pushes`` (see :func:`pack_config`): its own trail then goes on from them."""
+    return json.dumps(
+        {
+            "type": "origami_trail",
+            "points": np.asarray(points, dtype=float).tolist(),
+            "epoch": trail_epoch % 2**32,
+            "pushes": trail_pushes % 2**32,
+        }
+    )
 
 
 def layout_message(paths, scene: dict | None = None) -> str:

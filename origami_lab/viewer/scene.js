@@ -242,6 +242,14 @@ const OrigamiScene = (() => {
     // count moves on, and starts again when the epoch does (clear_trail). A page that
     // connects late, or skips frames (the server sends the newest), misses the tips of
     // the frames it did not get. Slots past the kept tips wait, hidden inside the oldest.
+    // The trail as a frame of the kernel's left it ({points, epoch, pushes}, page.py's
+    // trail_message), for a page that connects late: the frames that follow go on from it.
+    seedTrail(msg) {
+      this.trail = msg.points.slice(0, this.layout.trail_radii.length);
+      this.epoch = msg.epoch;
+      this.pushes = this.trail.length ? msg.pushes : null; // none: the next tip starts it
+    }
+
     putTrail(out, msg, tip, row) {
       const radii = this.layout.trail_radii;
       if (msg.epoch !== this.epoch) {

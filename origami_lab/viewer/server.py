@@ -222,6 +222,10 @@ class ViewerServer:
         # rows (None: clear; a _PlotLayout: a new layout) from any thread, not yet on the loop
         self._plot_pending: list = []
         self._clients: set[_Client] = set()
+        self.greeting = None
+        """None, or a function (called in the server's thread) that returns the text
+        message a new 3D page gets after the layout and before the newest frame (the
+        viewer's trail so far), or None."""
         self._lock = threading.Lock()
         self._closed = False
         sockets = tornado.netutil.bind_sockets(int(port), address=LOOPBACK)
@@ -290,6 +294,9 @@ class ViewerServer:
                 client.send_bytes(data)
             if self._layout is not None:
                 client.send_bytes(self._layout)
+            greeting = self.greeting() if self.greeting is not None else None
+            if greeting is not None:
+                client.send_bytes(greeting)
         if client.plot and self._plot_layout is not None:
             client.send_bytes(self._plot_layout)
         client.kick()
