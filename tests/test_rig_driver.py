@@ -765,6 +765,20 @@ def test_latest_and_stats_are_fresh_while_the_reader_is_backed_off():
         assert r.stats["frames"] >= frames + 15
 
 
+@pytest.mark.parametrize("url", [REAL.format(seed=1), "mock://?seed=1&speed=4", MAX.format(seed=1)])
+def test_a_read_waiting_when_another_thread_closes_the_rig_returns(url):
+    """A cell in read(timeout=30) while the panel's Disconnect closes the rig (no stream:
+    nothing will come): the wait sat out its 30 s; it ends with the close."""
+    r = rig.open_rig(url)
+    got = []
+    th = threading.Thread(target=lambda: got.append(r.read(timeout=30.0)))
+    th.start()
+    time.sleep(0.2)
+    r.close()
+    th.join(timeout=10.0)
+    assert not th.is_alive() and len(got) == 1 and len(got[0]) == 0
+
+
 def test_a_wait_after_a_read_is_served_at_once():
     """read(timeout) and ping() right after a read() wake the backed-off reader (else
     it would sleep until PULLED_LOOK_S after the read)."""

@@ -731,9 +731,7 @@ class Rig:
                     self._waiters += 1
                     self._wake.set()
                     try:
-                        self._cond.wait_for(
-                            lambda: self._head > self._tail or self._gone is not None, timeout
-                        )
+                        self._cond.wait_for(self._wait_is_over, timeout)
                     finally:
                         self._waiters -= 1
                 elif self._paced:
@@ -742,14 +740,12 @@ class Rig:
                         end = time.monotonic() + timeout
                         while self._head == self._tail and time.monotonic() < end:
                             self._pump()
-                            if self._gone is not None:
+                            if self._gone is not None or self._closing:
                                 break
                     finally:
                         self._cond.acquire()
                 else:
-                    self._cond.wait_for(
-                        lambda: self._head > self._tail or self._gone is not None, timeout
-                    )
+                    self._cond.wait_for(self._wait_is_over, timeout)
             n = self._head - self._tail
             if n == 0 and self._gone is not None:
                 raise RigDisconnected(f"{self.port}: disconnected ({self._gone})")
@@ -758,6 +754,11 @@ class Rig:
             self._tail = self._head
             self._cond.notify_all()
         return out
+
+    def _wait_is_over(self) -> bool:
+        """A read with a timeout stops waiting: samples came, the port is gone, or another
+        thread closes the rig (nothing will come; the reads after find it closed)."""
+        return self._head > self._tail or self._gone is not None or self._closing
 
     def read_for(self, duration: float, timeout: float | None = None) -> np.ndarray:
         """All samples until board time has moved ``duration`` [s] past the first one.
