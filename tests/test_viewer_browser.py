@@ -543,6 +543,25 @@ def test_a_frame_that_reaches_nothing_says_what_to_do(page):
         assert "pip install jupyter-server-proxy" in text and "Try again" in text
 
 
+def test_the_words_of_a_panels_frame_that_reaches_nothing_name_its_page(page):
+    """A panel's frame (the plot alone, or the plot and the 3D view) that reaches nothing
+    told the student to open http://127.0.0.1:PORT/: for a plot alone that is a 404 (its
+    server serves no 3D page), and for the panel's page the 3D view alone."""
+    with ViewerServer(scene=False) as elsewhere:
+        page.goto(elsewhere.plot_url)
+        for path, what in (("plot/", "the live plot"), ("panel/", "the live plot and 3D view")):
+            port = free_port()
+            insert_frame(page, frame_html(port, path, height=200, what=what))
+            frame = page.frames[-1]
+            frame.wait_for_function(
+                "document.getElementById('msg').textContent.includes('cannot load')",
+                timeout=30_000,
+            )
+            text = frame.evaluate("document.body.innerText")
+            assert f"{what[0].upper()}{what[1:]} cannot load" in text
+            assert f"where http://127.0.0.1:{port}/{path} works" in text, text
+
+
 # ----------------------------------------------------------------- the live plot
 
 

@@ -182,7 +182,7 @@ async function find() {
            : "Open the notebook in JupyterLab or Notebook 7 with " +
              "<code>jupyter-server-proxy</code> installed. ") +
     "Or open the notebook in a browser on the kernel's machine, where " +
-    `<code>http://127.0.0.1:${P.port}/</code> works. The kernel still runs. ` +
+    `<code>http://127.0.0.1:${P.port}/${P.path}</code> works. The kernel still runs. ` +
     "<button id=retry>Try again</button>";
   document.getElementById("retry").onclick = find;
 }
