@@ -741,3 +741,18 @@ def test_a_stack_viewer_sends_config_frames_of_every_module():
             unpack_config(sent[-1])
         with pytest.raises(ValueError, match="needs 6 numbers of the shape"):
             pack_config([0.15, 0.3, 0.4], n_modules=2)
+
+
+def test_a_trail_message_is_strict_json_whatever_the_tips():
+    """A page's JSON.parse refuses Infinity and NaN (a tube of L = 1e308 has its tip at
+    infinity): the greeting leaves such tips out, and keeps the counts modulo 2³²."""
+    from origami_lab.viewer.page import trail_message
+
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    tips = np.array([[0.0, 0.0, np.inf], [0.0, 0.0, 0.1], [np.nan, 0.0, 0.0]])
+    msg = json.loads(
+        trail_message(tips, trail_epoch=1, trail_pushes=2**32 + 3), parse_constant=refuse
+    )
+    assert msg == {"type": "origami_trail", "points": [[0.0, 0.0, 0.1]], "epoch": 1, "pushes": 3}

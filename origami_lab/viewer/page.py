@@ -239,10 +239,12 @@ def trail_message(points, *, trail_epoch: int, trail_pushes: int) -> str:
     """The text message that gives a page connecting late the trail's tips ``points``
     (k, 3) [m], newest first, as of the config frame of counts ``trail_epoch`` and
     ``trail_pushes`` (see :func:`pack_config`): its own trail then goes on from them."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    points = points[np.isfinite(points).all(axis=1)]  # JSON has no inf (a tube of L = 1e308)
     return json.dumps(
         {
             "type": "origami_trail",
-            "points": np.asarray(points, dtype=float).tolist(),
+            "points": points.tolist(),
             "epoch": trail_epoch % 2**32,
             "pushes": trail_pushes % 2**32,
         }
