@@ -285,6 +285,25 @@ def test_the_page_computes_the_transforms_python_computes(page):
     assert all(len(m) in (40, 64) for m in sent)
 
 
+def test_a_page_that_connects_late_shows_the_kernels_trail(browser):
+    """A page opened (or reloaded) after the tube moved: its trail held only the tips of
+    the frames it got, so the one new tip, where Python's had 13 (the 77 matrices of
+    before replayed them). The server greets a new page with the trail of the last frame."""
+    with ManipulatorViewer() as viewer:
+        for k in range(12):
+            viewer.update(kinematics.Config(0.15, 0.4 * k, 0.05 * k))
+        for late in range(2):  # a page that opens late, then one after a clear and a move
+            page = browser.new_page()
+            page.goto(viewer.url)
+            wait_frames(page, 0)
+            paths = viewer.scene.paths
+            assert_float32_close(node_matrices(page, paths), viewer.transforms, f"late {late}")
+            draw_and_compare(page, viewer, kinematics.Config(0.16, 1.0, 0.9), None, "moved")
+            page.close()
+            viewer.clear_trail()
+            viewer.update(kinematics.Config(0.15, 2.0, 0.7))
+
+
 @pytest.mark.parametrize(
     "stack",
     [
@@ -522,6 +541,25 @@ def test_a_frame_that_reaches_nothing_says_what_to_do(page):
         text = frame.evaluate("document.body.innerText")
         assert "The 3D view cannot load" in text
         assert "pip install jupyter-server-proxy" in text and "Try again" in text
+
+
+def test_the_words_of_a_panels_frame_that_reaches_nothing_name_its_page(page):
+    """A panel's frame (the plot alone, or the plot and the 3D view) that reaches nothing
+    told the student to open http://127.0.0.1:PORT/: for a plot alone that is a 404 (its
+    server serves no 3D page), and for the panel's page the 3D view alone."""
+    with ViewerServer(scene=False) as elsewhere:
+        page.goto(elsewhere.plot_url)
+        for path, what in (("plot/", "the live plot"), ("panel/", "the live plot and 3D view")):
+            port = free_port()
+            insert_frame(page, frame_html(port, path, height=200, what=what))
+            frame = page.frames[-1]
+            frame.wait_for_function(
+                "document.getElementById('msg').textContent.includes('cannot load')",
+                timeout=30_000,
+            )
+            text = frame.evaluate("document.body.innerText")
+            assert f"{what[0].upper()}{what[1:]} cannot load" in text
+            assert f"where http://127.0.0.1:{port}/{path} works" in text, text
 
 
 # ----------------------------------------------------------------- the live plot

@@ -731,9 +731,7 @@ class Rig:
                     self._waiters += 1
                     self._wake.set()
                     try:
-                        self._cond.wait_for(
-                            lambda: self._head > self._tail or self._gone is not None, timeout
-                        )
+                        self._cond.wait_for(self._wait_is_over, timeout)
                     finally:
                         self._waiters -= 1
                 elif self._paced:
@@ -742,14 +740,12 @@ class Rig:
                         end = time.monotonic() + timeout
                         while self._head == self._tail and time.monotonic() < end:
                             self._pump()
-                            if self._gone is not None:
+                            if self._gone is not None or self._closing:
                                 break
                     finally:
                         self._cond.acquire()
                 else:
-                    self._cond.wait_for(
-                        lambda: self._head > self._tail or self._gone is not None, timeout
-                    )
+                    self._cond.wait_for(self._wait_is_over, timeout)
             n = self._head - self._tail
             if n == 0 and self._gone is not None:
                 raise RigDisconnected(f"{self.port}: disconnected ({self._gone})")
@@ -758,6 +754,11 @@ class Rig:
             self._tail = self._head
             self._cond.notify_all()
         return out
+
+    def _wait_is_over(self) -> bool:
+        """A read with a timeout stops waiting: samples came, the port is gone, or another
+        thread closes the rig (nothing will come; the reads after find it closed)."""
+        return self._head > self._tail or self._gone is not None or self._closing
 
     def read_for(self, duration: float, timeout: float | None = None) -> np.ndarray:
         """All samples until board time has moved ``duration`` [s] past the first one.
@@ -779,6 +780,8 @@ class Rig:
 
     def latest(self) -> np.void | None:
         """The newest sample received (it stays in the buffer for :meth:`read`), or None."""
+        if self._pull:  # as read(): a reader backed off for the caller's reads has not looked
+            self._pull_now()
         with self._cond:
             if self._head == 0:
                 return None
@@ -793,6 +796,8 @@ class Rig:
         frames), ``board_resets`` (HELLOs after the handshake) and ``lapsed_commands``
         (motor commands the driver stopped when their hold ran out).
         """
+        if self._pull:  # counts up to now, as latest()
+            self._pull_now()
         with self._cond:
             out = dict(self._decoder.stats)
             out["overruns"] = self._overruns
@@ -852,6 +857,15 @@ class Rig:
 
     def stop_recording(self) -> None:
         """Flush and close the recording, if any."""
+        if self._pull and self._recorder is not None:
+            # a reader backed off for the caller's reads may not have looked for up to
+            # PULLED_LOOK_S: what waits in the port arrived before this call, keep it
+            if self._pump_lock.acquire(timeout=2.0):  # (a hung read must not hang this)
+                try:
+                    if self._gone is None:
+                        self._read_once(pull=True)
+                finally:
+                    self._pump_lock.release()
         with self._rec_lock:
             rec, self._recorder = self._recorder, None
         if rec is not None:
