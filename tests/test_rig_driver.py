@@ -422,9 +422,15 @@ def _stopped_at(s, t_cmd):
     return s["t"][i]
 
 
-@pytest.mark.parametrize("url", ["mock://?seed=1&speed=max", "mock://?seed=1&speed=1"])
+@pytest.mark.parametrize(
+    "url", ["mock://?seed=1&speed=max", "mock://?seed=1&speed=1", "mock://?seed=1&speed=8"]
+)
 def test_a_loop_that_raises_stops_the_motors_within_500_ms(url):
-    """Issue 11: the keepalive kept the last command alive as long as the kernel lived."""
+    """Issue 11: the keepalive kept the last command alive as long as the kernel lived.
+
+    At speed=8 the board runs 8 × LOOK_S between two of the reader's looks: the stop
+    used to land one look late (it failed sim://?speed=max's safety test now and then).
+    """
     rate = 200
     with rig.open_rig(url) as r:
         r.start_stream(rate)

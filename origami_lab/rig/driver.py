@@ -268,6 +268,7 @@ class Rig:
         self._gather_s = float(getattr(ser, "gather_s", GATHER_S))
         self._board_clock = 0.0  # paced: board time the reads have run [s] (exact)
         self._last_rx_wall = -math.inf  # wall time the newest sample arrived
+        self._look = (math.nan, math.nan, 1.0)  # a look's wall [s], board [s], the pace
         self._hold: list[float] | None = None  # [hold s, wall at send, board at send or nan]
         self._lapsed = 0
         self._pump_lock = threading.Lock()  # one thread at a time reads, decodes, stores
@@ -667,22 +668,41 @@ class Rig:
         """Board time the next read of a paced port will run [s]."""
         return self.serial.timeout or _PACED_STEP_S
 
+    def _board_rate(self, now: float, board_t: float) -> float:
+        """Board seconds per wall second since the first look (or a reset), at least 1.
+
+        A chip faster than real time (``sim://?speed=max``) runs more than LOOK_S of
+        board time until the next look: the hold's stop then goes out that much earlier,
+        so that it still lands before the hold ends.
+        """
+        wall0, board0, rate = self._look
+        if math.isnan(wall0) or board_t < board0:  # the first look, or a reset
+            self._look = (now, board_t, 1.0)
+        elif now - wall0 >= 0.02:  # looks a moment apart say nothing of the pace
+            rate = max(1.0, (board_t - board0) / (now - wall0))
+            self._look = (wall0, board0, rate)
+        return rate
+
     def _tend_motors(self) -> None:
         """Stop a command whose hold runs out before the next look; else keep it alive."""
         with self._write_lock:  # the duties read here are the ones last sent
             hold = self._hold
+            now, rate = time.monotonic(), 1.0
+            if not self._paced and now - self._last_rx_wall < 2 * LOOK_S:
+                rate = self._board_rate(now, self._unwrap.last_t)  # at every look
             if hold is None:
                 return
             length, wall0, board0 = hold
             if self._paced:  # only board time passes between the host's calls
                 due = self._board_clock + self._paced_step() > board0 + length + 1e-9
             else:  # board time while samples flow (a simulated chip may run slow or fast)
-                now = time.monotonic()
+                margin = LOOK_S
                 if not math.isnan(board0) and now - self._last_rx_wall < 2 * LOOK_S:
                     left = board0 + length - self._unwrap.last_t
+                    margin = LOOK_S * rate
                 else:  # the board's clock is out of sight: the wall clock decides
                     left = wall0 + length - now
-                due = left <= LOOK_S
+                due = left <= margin
             try:
                 if due:
                     self._duties = np.zeros(self.n_channels, dtype=np.int64)
